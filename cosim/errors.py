@@ -1,0 +1,18 @@
+"""Exceptions raised by cosim, each naming the file, slave, row or variable at fault."""
+
+
+class CosimError(Exception):
+    """Base class of every error cosim reports to its users."""
+
+
+class ConfigurationError(CosimError):
+    """A scenario, connection, parameter or batch cell is invalid (detected before the run)."""
+
+
+class SlaveError(CosimError):
+    """A slave failed while the simulation ran (an FMU returned fmi2Error, a NaN output, ...)."""
+
+    def __init__(self, slave: str, time: float, message: str):
+        super().__init__(f"slave {slave!r} at t = {time:.6g} s: {message}")
+        self.slave = slave
+        self.time = time
