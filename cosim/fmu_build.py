@@ -1,0 +1,381 @@
+"""Compile the C plants in ``fmus/<name>/`` into FMI 2.0 FMUs (Co-Simulation + Model Exchange).
+
+The variable table in each plant's ``model.c`` is the single source of truth: the shared
+library is compiled first, its exported ``cosim_model_json()`` is read through ctypes (in a
+child process, so the builder never keeps a plant loaded) and ``modelDescription.xml`` is
+written from it. FMUs are cached under ``$COSIM_CACHE_DIR`` (default ``~/.cache/cosim/fmus``)
+keyed by a hash of every source involved, so an edit always rebuilds and no edit never does.
+
+Example
+-------
+>>> from cosim.fmu_build import build_fmu, format_fmu_info
+>>> path = build_fmu("hybrid_maglev")          # doctest: +SKIP
+>>> print(format_fmu_info(path))               # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from cosim.errors import CosimError
+
+__all__ = ["build_fmu", "build_all", "fmu_path", "format_fmu_info", "plant_names",
+           "source_root", "cache_dir", "read_model_json"]
+
+#: Bumped when the generated XML or the compile flags change in a way the file hash misses.
+BUILD_SCRIPT_VERSION = "1"
+
+_REPO_FMUS = Path(__file__).resolve().parents[1] / "fmus"
+
+#: SI base-unit exponents (kg, m, s, A, rad) of every unit a plant may use, and the display
+#: units offered for it as name -> factor, with FMI 2.0 semantics value_display = factor*value.
+_UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
+    "m": ({"m": 1}, {"mm": 1e3, "um": 1e6}),
+    "m/s": ({"m": 1, "s": -1}, {"mm/s": 1e3}),
+    "m/s2": ({"m": 1, "s": -2}, {}),
+    "m2": ({"m": 2}, {"mm2": 1e6}),
+    "rad": ({"rad": 1}, {"deg": 180.0 / math.pi}),
+    "rad/s": ({"rad": 1, "s": -1}, {"r/min": 60.0 / (2.0 * math.pi)}),
+    "rad/s2": ({"rad": 1, "s": -2}, {}),
+    "kg": ({"kg": 1}, {}),
+    "kg.m2": ({"kg": 1, "m": 2}, {}),
+    "N": ({"kg": 1, "m": 1, "s": -2}, {}),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, {}),
+    "N/m": ({"kg": 1, "s": -2}, {}),
+    "N.s/m": ({"kg": 1, "s": -1}, {}),
+    "N/A": ({"kg": 1, "m": 1, "s": -2, "A": -1}, {}),
+    "A": ({"A": 1}, {"mA": 1e3}),
+    "A/s": ({"A": 1, "s": -1}, {}),
+    "A/m": ({"A": 1, "m": -1}, {"kA/m": 1e-3}),
+    "A2": ({"A": 2}, {}),
+    "V": ({"kg": 1, "m": 2, "s": -3, "A": -1}, {}),
+    "Ohm": ({"kg": 1, "m": 2, "s": -3, "A": -2}, {}),
+    "H": ({"kg": 1, "m": 2, "s": -2, "A": -2}, {}),
+    "T": ({"kg": 1, "s": -2, "A": -1}, {}),
+    "Wb": ({"kg": 1, "m": 2, "s": -2, "A": -1}, {}),
+    "W": ({"kg": 1, "m": 2, "s": -3}, {}),
+    "s": ({"s": 1}, {"ms": 1e3}),
+}
+_DIMENSIONLESS = {"", "1"}
+_SOLVER_VR_BASE = 1_000_000          # COSIM_VR_SOLVER_BASE in fmus/include/model.h
+_SOLVER_NAMES = {"rtol", "atol", "max_substeps"}
+
+
+def source_root(root: str | os.PathLike | None = None) -> Path:
+    """Folder holding ``src/``, ``include/`` and one folder per plant.
+
+    ``root`` if given, else ``$COSIM_FMU_SOURCES``, else the repository's ``fmus/``.
+    """
+    if root is None:
+        root = os.environ.get("COSIM_FMU_SOURCES") or _REPO_FMUS
+    return Path(root).resolve()
+
+
+def cache_dir() -> Path:
+    """Cache of built FMUs: ``$COSIM_CACHE_DIR`` or ``~/.cache/cosim/fmus``."""
+    env = os.environ.get("COSIM_CACHE_DIR")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "cosim" / "fmus"
+
+
+def plant_names(root: str | os.PathLike | None = None) -> list[str]:
+    """Names of the plant folders (those with a ``model.c``), sorted."""
+    base = source_root(root)
+    return sorted(p.parent.name for p in base.glob("*/model.c")
+                  if p.parent.name not in {"src", "include"})
+
+
+def _fmi_headers() -> Path:
+    import fmpy
+    path = Path(fmpy.__file__).parent / "c-code"
+    if not (path / "fmi2Functions.h").is_file():
+        raise CosimError(f"FMI 2.0 headers not found in the installed fmpy ({path}); "
+                         "reinstall fmpy (pip install --force-reinstall fmpy)")
+    return path
+
+
+def _source_files(base: Path, name: str) -> list[Path]:
+    files = []
+    for folder in (base / name, base / "src", base / "include"):
+        files += [p for p in folder.rglob("*") if p.is_file() and p.suffix in {".c", ".h", ".md"}]
+    return sorted(files)
+
+
+def _source_hash(base: Path, name: str) -> str:
+    import fmpy
+    h = hashlib.sha256()
+    h.update(f"cosim-fmu-build {BUILD_SCRIPT_VERSION} fmpy {fmpy.__version__}\n".encode())
+    h.update(Path(__file__).read_bytes())
+    for p in _source_files(base, name):
+        h.update(str(p.relative_to(base)).encode() + b"\0")
+        h.update(p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _guid(digest: str) -> str:
+    d = digest[:32]
+    return "{%s-%s-%s-%s-%s}" % (d[:8], d[8:12], d[12:16], d[16:20], d[20:32])
+
+
+def _compiler() -> str:
+    cc = os.environ.get("CC") or "gcc"
+    path = shutil.which(cc)
+    if path is None:
+        raise CosimError(f"C compiler {cc!r} not found on PATH: building FMUs needs gcc "
+                         "(apt-get install gcc) or set CC to a C99 compiler")
+    return path
+
+
+def _compile(base: Path, name: str, guid: str, out: Path) -> None:
+    model_dir = base / name
+    sources = [model_dir / "model.c"] + sorted((base / "src").glob("*.c"))
+    cmd = [_compiler(), "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra",
+           "-Wno-missing-field-initializers", "-Wl,-Bsymbolic", f"-DMODEL_GUID=\"{guid}\"",
+           f"-I{model_dir}", f"-I{base / 'include'}", f"-I{base / 'src'}", f"-I{_fmi_headers()}",
+           "-o", str(out), *map(str, sources), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise CosimError(f"compiling FMU {name!r} ({model_dir}) failed:\n{proc.stderr.strip()}")
+
+
+def read_model_json(shared_library: str | os.PathLike) -> dict:
+    """Self-description exported by a built plant library (``cosim_model_json()``).
+
+    Read in a child process so this process never keeps the library loaded.
+    """
+    code = ("import ctypes, sys\n"
+            "f = ctypes.CDLL(sys.argv[1]).cosim_model_json\n"
+            "f.restype = ctypes.c_char_p\n"
+            "sys.stdout.write(f().decode('utf-8'))\n")
+    proc = subprocess.run([sys.executable, "-c", code, str(shared_library)],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise CosimError(f"reading the variable table of {shared_library} failed:\n{proc.stderr}")
+    return json.loads(proc.stdout)
+
+
+def _check_table(name: str, desc: dict) -> None:
+    seen_names, seen_vrs = {}, {}
+    states, ders = set(), set()
+    for v in desc["variables"]:
+        where = f"FMU {name!r}: variable {v['name']!r}"
+        if v["name"] in seen_names:
+            raise CosimError(f"{where}: name used twice in the variable table")
+        if v["vr"] in seen_vrs:
+            raise CosimError(f"{where}: value reference {v['vr']} already used by "
+                             f"{seen_vrs[v['vr']]!r}")
+        if v["vr"] >= _SOLVER_VR_BASE and v["name"] not in _SOLVER_NAMES:
+            raise CosimError(f"{where}: value reference {v['vr']} is reserved (>= "
+                             f"{_SOLVER_VR_BASE}, the shared layer's solver parameters)")
+        seen_names[v["name"]] = seen_vrs[v["vr"]] = v["name"]
+        unit = v["unit"]
+        if unit not in _DIMENSIONLESS and unit not in _UNITS:
+            raise CosimError(f"{where}: unknown unit {unit!r}; known: {sorted(_UNITS)} "
+                             "(add it to _UNITS in cosim/fmu_build.py)")
+        if v["display_unit"] and v["display_unit"] not in _UNITS.get(unit, ({}, {}))[1]:
+            raise CosimError(f"{where}: display unit {v['display_unit']!r} is not defined for "
+                             f"unit {unit!r}")
+        if v["state"] >= 0:
+            states.add(v["state"])
+        if v["derivative"] >= 0:
+            ders.add(v["derivative"])
+    expected = set(range(desc["n_states"]))
+    if states != expected or ders != expected:
+        raise CosimError(f"FMU {name!r}: N_STATES = {desc['n_states']} but the table marks states "
+                         f"{sorted(states)} and derivatives {sorted(ders)}")
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def model_description_xml(desc: dict) -> str:
+    """modelDescription.xml (FMI 2.0, ME + CS) from a plant's self-description."""
+    variables = desc["variables"]
+    index = {v["name"]: k + 1 for k, v in enumerate(variables)}
+    state_name = {v["state"]: v["name"] for v in variables if v["state"] >= 0}
+    ident = desc["model_identifier"]
+    caps = ('canGetAndSetFMUstate="true" canSerializeFMUstate="true" '
+            'providesDirectionalDerivative="false"')
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
+           f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(desc["model_name"])} '
+           f'guid={quoteattr(desc["guid"])} description={quoteattr(desc["description"])} '
+           f'generationTool="cosim.fmu_build {BUILD_SCRIPT_VERSION}" '
+           f'variableNamingConvention="structured" '
+           f'numberOfEventIndicators="{desc["n_event_indicators"]}">',
+           f'  <ModelExchange modelIdentifier="{ident}" completedIntegratorStepNotNeeded="true" '
+           f'{caps}/>',
+           f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
+           f'{caps}/>']
+    used = sorted({v["unit"] for v in variables if v["unit"] not in _DIMENSIONLESS})
+    if used:
+        out.append("  <UnitDefinitions>")
+        for unit in used:
+            base, displays = _UNITS[unit]
+            exps = " ".join(f'{k}="{e}"' for k, e in base.items())
+            out.append(f"    <Unit name={quoteattr(unit)}>")
+            out.append(f"      <BaseUnit {exps}/>")
+            for dname, factor in displays.items():
+                out.append(f"      <DisplayUnit name={quoteattr(dname)} factor=\"{_fmt(factor)}\"/>")
+            out.append("    </Unit>")
+        out.append("  </UnitDefinitions>")
+    de = desc["default_experiment"]
+    out.append(f'  <DefaultExperiment startTime="{_fmt(de["start"])}" stopTime="{_fmt(de["stop"])}" '
+               f'stepSize="{_fmt(de["step"])}"/>')
+    out.append("  <ModelVariables>")
+    for k, v in enumerate(variables, start=1):
+        attrs = (f'name={quoteattr(v["name"])} valueReference="{v["vr"]}" '
+                 f'causality="{v["causality"]}" variability="{v["variability"]}"')
+        if v["initial"]:
+            attrs += f' initial="{v["initial"]}"'
+        attrs += f' description={quoteattr(v["description"])}'
+        inner = ""
+        if v["type"] == "Real" and v["unit"] not in _DIMENSIONLESS:
+            inner += f' unit={quoteattr(v["unit"])}'
+            if v["display_unit"]:
+                inner += f' displayUnit={quoteattr(v["display_unit"])}'
+        if v["initial"] != "calculated":
+            start = v["start"] if v["type"] == "Real" else int(v["start"])
+            inner += f' start="{_fmt(start) if v["type"] == "Real" else start}"'
+        if v["state"] >= 0 and v["nominal"] > 0:
+            inner += f' nominal="{_fmt(v["nominal"])}"'
+        if v["derivative"] >= 0:
+            inner += f' derivative="{index[state_name[v["derivative"]]]}"'
+        out.append(f"    <ScalarVariable {attrs}>  <!-- index {k} -->")
+        out.append(f"      <{v['type']}{inner}/>")
+        out.append("    </ScalarVariable>")
+    out.append("  </ModelVariables>")
+
+    outputs = [index[v["name"]] for v in variables if v["causality"] == "output"]
+    ders = sorted((v["derivative"], index[v["name"]]) for v in variables if v["derivative"] >= 0)
+    state_index = {index[state_name[s]] for s in state_name}
+    der_index = {i for _, i in ders}
+    initial = sorted(
+        index[v["name"]] for v in variables
+        if (v["causality"] == "output" and v["initial"] in {"approx", "calculated"})
+        or v["causality"] == "calculatedParameter"
+        or ((index[v["name"]] in state_index or index[v["name"]] in der_index)
+            and v["initial"] in {"approx", "calculated"}))
+    out.append("  <ModelStructure>")
+    for tag, items in (("Outputs", outputs), ("Derivatives", [i for _, i in ders]),
+                       ("InitialUnknowns", initial)):
+        if items:
+            out.append(f"    <{tag}>")
+            out += [f'      <Unknown index="{i}"/>' for i in items]
+            out.append(f"    </{tag}>")
+    out.append("  </ModelStructure>")
+    out.append("</fmiModelDescription>")
+    return "\n".join(out) + "\n"
+
+
+def build_fmu(name: str, force: bool = False, root: str | os.PathLike | None = None) -> Path:
+    """Compile ``fmus/<name>`` into a cached FMI 2.0 FMU and return its path.
+
+    Parameters
+    ----------
+    name : str
+        Plant folder under the source root (e.g. ``"hybrid_maglev"``).
+    force : bool
+        Rebuild even if a cached FMU with the same source hash exists.
+    root : path, optional
+        Source root (default: ``$COSIM_FMU_SOURCES`` or the repository's ``fmus/``).
+
+    Returns
+    -------
+    Path
+        ``<cache>/<name>-<hash>.fmu``; unchanged sources return the same file untouched.
+
+    Raises
+    ------
+    CosimError
+        Unknown plant (with the closest names), missing gcc, compile error, bad table.
+    """
+    from cosim.names import unknown
+
+    base = source_root(root)
+    if not (base / name / "model.c").is_file():
+        raise CosimError(unknown("plant", name, str(base), plant_names(base)))
+    digest = _source_hash(base, name)
+    cache = cache_dir()
+    target = cache / f"{name}-{digest[:20]}.fmu"
+    if target.is_file() and not force:
+        return target
+    cache.mkdir(parents=True, exist_ok=True)
+    guid = _guid(digest)
+    with tempfile.TemporaryDirectory(prefix=f".build-{name}-", dir=cache) as tmp:
+        tmp = Path(tmp)
+        lib = tmp / f"{name}.so"
+        _compile(base, name, guid, lib)
+        desc = read_model_json(lib)
+        if desc["model_identifier"] != name:
+            raise CosimError(f"FMU {name!r}: config.h says MODEL_IDENTIFIER "
+                             f"{desc['model_identifier']}, expected the folder name {name}")
+        _check_table(name, desc)
+        partial = tmp / "out.fmu"
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", model_description_xml(desc))
+            zf.write(lib, f"binaries/linux64/{name}.so")
+            readme = base / name / "readme.md"
+            if readme.is_file():
+                zf.write(readme, "documentation/readme.md")
+        # Atomic publish: a concurrent builder of the same hash writes identical bytes.
+        os.replace(partial, target)
+    return target
+
+
+def build_all(force: bool = False, root: str | os.PathLike | None = None) -> list[Path]:
+    """Build every plant folder under the source root; returns the FMU paths in name order."""
+    return [build_fmu(n, force=force, root=root) for n in plant_names(root)]
+
+
+def fmu_path(name: str) -> Path:
+    """Path of the built FMU of plant ``name``, building it on first use."""
+    return build_fmu(name)
+
+
+def format_fmu_info(path_or_name: str | os.PathLike) -> str:
+    """Human-readable table of an FMU's variables (causality, variability, unit, start).
+
+    ``path_or_name`` is a ``.fmu`` file or the name of a plant under ``fmus/``.
+    """
+    from fmpy import read_model_description
+
+    p = Path(path_or_name)
+    if not p.is_file():
+        if p.suffix == ".fmu" or os.sep in str(path_or_name):
+            raise CosimError(f"FMU file {str(path_or_name)!r} not found")
+        p = build_fmu(str(path_or_name))
+    md = read_model_description(str(p))
+    kinds = []
+    if md.coSimulation is not None:
+        kinds.append("CoSimulation")
+    if md.modelExchange is not None:
+        kinds.append("ModelExchange")
+    de = md.defaultExperiment
+    lines = [f"{md.modelName}  (FMI {md.fmiVersion}, {' + '.join(kinds)})  {p}",
+             f"  {md.description or ''}".rstrip(),
+             f"  GUID {md.guid}; {md.numberOfContinuousStates} states, "
+             f"{md.numberOfEventIndicators} event indicators"]
+    if de is not None:
+        lines.append(f"  default experiment: start {de.startTime} s, stop {de.stopTime} s, "
+                     f"step {de.stepSize} s")
+    rows = [("name", "vr", "causality", "variability", "unit", "start", "description")]
+    for v in md.modelVariables:
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else "") or ""
+        if v.displayUnit:
+            unit += f" [{v.displayUnit}]"
+        rows.append((v.name, str(v.valueReference), v.causality, v.variability, unit,
+                     "" if v.start is None else str(v.start), v.description or ""))
+    widths = [max(len(r[k]) for r in rows) for k in range(6)]
+    for r in rows:
+        lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(r[:6], widths)) + "  " + r[6])
+    return "\n".join(lines)

@@ -1,0 +1,767 @@
+/*
+ * fmi2_layer.c -- FMI 2.0 Co-Simulation and Model Exchange, written once for all
+ * plants on top of model.h. One binary exports both interfaces; the phase machine
+ * follows the FMI 2.0 standard (sections 3.2.3 and 4.2.4), simplified: a call in
+ * the wrong phase is logged and returns fmi2Error.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "instance.h"
+
+#ifndef MODEL_GUID
+#error "compile with -DMODEL_GUID=\"{...}\" (cosim/fmu_build.py derives it from the sources)"
+#endif
+
+#define SOLVER_FIELD(f) offsetof(SolverSettings, f)
+
+const ModelVariable cosim_solver_variables[] = {
+    {"rtol", COSIM_VR_SOLVER_BASE + 0, VT_REAL, CAUSALITY_PARAMETER, VARIABILITY_TUNABLE,
+     INITIAL_EXACT, "1", "", "Relative error tolerance of the embedded integrator (CS)", 1e-8,
+     SOLVER_FIELD(rtol), COSIM_NOT_STATE},
+    {"atol", COSIM_VR_SOLVER_BASE + 1, VT_REAL, CAUSALITY_PARAMETER, VARIABILITY_TUNABLE,
+     INITIAL_EXACT, "1", "",
+     "Absolute error tolerance of the embedded integrator (CS), in units of each state's nominal value", 1e-10,
+     SOLVER_FIELD(atol), COSIM_NOT_STATE},
+    {"max_substeps", COSIM_VR_SOLVER_BASE + 2, VT_INTEGER, CAUSALITY_PARAMETER,
+     VARIABILITY_TUNABLE, INITIAL_EXACT, "", "",
+     "Most internal integrator steps per fmi2DoStep; more is fmi2Error (CS)", 100000,
+     SOLVER_FIELD(max_substeps), COSIM_NOT_STATE},
+};
+const size_t cosim_n_solver_variables =
+    sizeof cosim_solver_variables / sizeof cosim_solver_variables[0];
+
+/* ---- helpers ------------------------------------------------------------------ */
+
+void cosim_log(Instance *c, fmi2Status status, const char *category, const char *fmt, ...)
+{
+    char msg[1024];
+    va_list ap;
+    if (!c || !c->cb.logger) return;
+    if (status == fmi2OK && !c->logging_on) return;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    /* The message is already formatted; environments that printf it must not see '%'. */
+    for (char *p = msg; *p; p++)
+        if (*p == '%') *p = ' ';
+    c->cb.logger(c->cb.componentEnvironment, c->instance_name, status, category, msg);
+}
+
+static void *field(Instance *c, const ModelVariable *v, int solver)
+{
+    char *base = solver ? (char *)&c->s.solver : (char *)&c->s.m;
+    return base + v->offset;
+}
+
+static const ModelVariable *find(fmi2ValueReference vr, int *solver)
+{
+    for (size_t i = 0; i < model_n_variables; i++)
+        if (model_variables[i].vr == vr) { *solver = 0; return &model_variables[i]; }
+    for (size_t i = 0; i < cosim_n_solver_variables; i++)
+        if (cosim_solver_variables[i].vr == vr) { *solver = 1; return &cosim_solver_variables[i]; }
+    return NULL;
+}
+
+static double value_of(Instance *c, const ModelVariable *v, int solver)
+{
+    void *p = field(c, v, solver);
+    return v->type == VT_REAL ? *(double *)p : (double)*(int *)p;
+}
+
+void cosim_get_states(const ModelData *m, double *x)
+{
+    for (size_t i = 0; i < model_n_variables; i++)
+        if (model_variables[i].state >= 0)
+            x[model_variables[i].state] = *(const double *)((const char *)m + model_variables[i].offset);
+}
+
+void cosim_set_states(ModelData *m, const double *x)
+{
+    for (size_t i = 0; i < model_n_variables; i++)
+        if (model_variables[i].state >= 0)
+            *(double *)((char *)m + model_variables[i].offset) = x[model_variables[i].state];
+}
+
+void cosim_get_derivatives(const ModelData *m, double *dx)
+{
+    for (size_t i = 0; i < model_n_variables; i++)
+        if (model_variables[i].derivative >= 0)
+            dx[model_variables[i].derivative] =
+                *(const double *)((const char *)m + model_variables[i].offset);
+}
+
+void cosim_get_nominals(double *nominal)
+{
+    for (size_t i = 0; i < model_n_variables; i++)
+        if (model_variables[i].state >= 0)
+            nominal[model_variables[i].state] =
+                model_variables[i].nominal > 0.0 ? model_variables[i].nominal : 1.0;
+}
+
+const char *cosim_nonfinite_state(const ModelData *m)
+{
+    for (size_t i = 0; i < model_n_variables; i++)
+        if (model_variables[i].state >= 0 &&
+            !isfinite(*(const double *)((const char *)m + model_variables[i].offset)))
+            return model_variables[i].name;
+    return NULL;
+}
+
+static void set_start_values(Instance *c)
+{
+    memset(&c->s, 0, sizeof c->s);
+    for (int solver = 0; solver < 2; solver++) {
+        const ModelVariable *tab = solver ? cosim_solver_variables : model_variables;
+        size_t n = solver ? cosim_n_solver_variables : model_n_variables;
+        for (size_t i = 0; i < n; i++) {
+            void *p = field(c, &tab[i], solver);
+            if (tab[i].type == VT_REAL) *(double *)p = tab[i].start;
+            else *(int *)p = (int)tab[i].start;
+        }
+    }
+    c->s.phase = PHASE_INSTANTIATED;
+}
+
+static int is_parameter(const ModelVariable *v)
+{
+    return v->causality == CAUSALITY_PARAMETER;
+}
+
+/* Parameter rules: finite values, solver settings, then the plant's own rules. */
+static fmi2Status check_parameters(Instance *c)
+{
+    char msg[768];
+    for (int solver = 0; solver < 2; solver++) {
+        const ModelVariable *tab = solver ? cosim_solver_variables : model_variables;
+        size_t n = solver ? cosim_n_solver_variables : model_n_variables;
+        for (size_t i = 0; i < n; i++) {
+            if (!is_parameter(&tab[i]) && tab[i].causality != CAUSALITY_INPUT) continue;
+            double v = value_of(c, &tab[i], solver);
+            if (!isfinite(v)) {
+                cosim_log(c, fmi2Error, "logStatusError", "Variable \"%s\" (%g) must be finite",
+                          tab[i].name, v);
+                return fmi2Error;
+            }
+        }
+    }
+    const SolverSettings *sv = &c->s.solver;
+    if (!(sv->rtol > 0.0 && sv->rtol < 1.0)) {
+        cosim_log(c, fmi2Error, "logStatusError", "Variable \"rtol\" (%g) must be in (0, 1)", sv->rtol);
+        return fmi2Error;
+    }
+    if (!(sv->atol > 0.0)) {
+        cosim_log(c, fmi2Error, "logStatusError", "Variable \"atol\" (%g) must be > 0", sv->atol);
+        return fmi2Error;
+    }
+    if (sv->max_substeps < 1) {
+        cosim_log(c, fmi2Error, "logStatusError", "Variable \"max_substeps\" (%d) must be >= 1",
+                  sv->max_substeps);
+        return fmi2Error;
+    }
+    msg[0] = '\0';
+    if (model_check_parameters(&c->s.m, msg, sizeof msg)) {
+        cosim_log(c, fmi2Error, "logStatusError", "%s", msg[0] ? msg : "invalid parameter (no message)");
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+static fmi2Status fail(Instance *c)
+{
+    c->s.phase = PHASE_ERROR;
+    return fmi2Error;
+}
+
+static int in_phase(Instance *c, const char *fn, unsigned mask)
+{
+    if (!c) return 0;
+    if (mask & (1u << c->s.phase)) return 1;
+    cosim_log(c, fmi2Error, "logStatusError", "%s may not be called in phase %d", fn, (int)c->s.phase);
+    return 0;
+}
+
+#define P(x) (1u << (x))
+#define ANY_ACTIVE (P(PHASE_INSTANTIATED) | P(PHASE_INITIALIZATION) | P(PHASE_STEP) | P(PHASE_EVENT))
+#define RUNNING (P(PHASE_INITIALIZATION) | P(PHASE_STEP) | P(PHASE_EVENT))
+
+/* Bring calculated parameters and derived values up to date before they are read. */
+static void update_derived(Instance *c)
+{
+    InstanceState *s = &c->s;
+    model_calculate_parameters(&s->m);
+    if (s->phase == PHASE_INITIALIZATION || s->phase == PHASE_INSTANTIATED)
+        model_initialize(&s->m, s->time);
+    if (N_STATES > 0) model_derivatives(&s->m, s->time);
+    model_outputs(&s->m, s->time);
+}
+
+/* ---- common functions -------------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    Instance *c = (Instance *)comp;
+    (void)nCategories;
+    (void)categories;
+    if (!c) return fmi2Error;
+    c->logging_on = loggingOn;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    (void)fmuResourceLocation;
+    (void)visible;
+    if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
+    Instance *c = (Instance *)functions->allocateMemory(1, sizeof(Instance));
+    if (!c) return NULL;
+    c->cb = *functions;
+    c->type = fmuType;
+    c->logging_on = loggingOn;
+    const char *name = instanceName ? instanceName : "";
+    c->instance_name = (char *)functions->allocateMemory(strlen(name) + 1, 1);
+    if (!c->instance_name) {
+        functions->freeMemory(c);
+        return NULL;
+    }
+    strcpy(c->instance_name, name);
+    if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
+        cosim_log(c, fmi2Error, "logStatusError",
+                  "GUID \"%s\" does not match this binary (\"%s\"): modelDescription.xml and "
+                  "binary come from different builds", fmuGUID ? fmuGUID : "(null)", MODEL_GUID);
+        functions->freeMemory(c->instance_name);
+        functions->freeMemory(c);
+        return NULL;
+    }
+    set_start_values(c);
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!c) return;
+    fmi2CallbackFreeMemory release = c->cb.freeMemory;
+    release(c->instance_name);
+    release(c);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    Instance *c = (Instance *)comp;
+    (void)stopTimeDefined;
+    (void)stopTime;
+    if (!in_phase(c, "fmi2SetupExperiment", P(PHASE_INSTANTIATED))) return fmi2Error;
+    /* The environment's tolerance becomes the default of "rtol"; setting the rtol parameter
+     * afterwards (start values are set in initialisation mode) still wins. */
+    if (toleranceDefined && tolerance > 0.0 && tolerance < 1.0) c->s.solver.rtol = tolerance;
+    c->s.time = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2EnterInitializationMode", P(PHASE_INSTANTIATED))) return fmi2Error;
+    c->s.phase = PHASE_INITIALIZATION;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2ExitInitializationMode", P(PHASE_INITIALIZATION))) return fmi2Error;
+    if (check_parameters(c) != fmi2OK) return fail(c);
+    ModelData *m = &c->s.m;
+    model_calculate_parameters(m);
+    model_initialize(m, c->s.time);
+    model_event_update(m, c->s.time);
+    const char *bad = cosim_nonfinite_state(m);
+    if (bad) {
+        cosim_log(c, fmi2Error, "logStatusError", "Initial state \"%s\" is not finite", bad);
+        return fail(c);
+    }
+    model_outputs(m, c->s.time);
+    c->s.phase = c->type == fmi2ModelExchange ? PHASE_EVENT : PHASE_STEP;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2Terminate", P(PHASE_STEP) | P(PHASE_EVENT) | P(PHASE_ERROR))) return fmi2Error;
+    c->s.phase = PHASE_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!c) return fmi2Error;
+    set_start_values(c);
+    return fmi2OK;
+}
+
+/* ---- get / set ---------------------------------------------------------------- */
+
+static fmi2Status get_values(Instance *c, const fmi2ValueReference vr[], size_t nvr, void *out,
+                             VarType type, const char *fn)
+{
+    if (nvr == 0) return fmi2OK;
+    if (!in_phase(c, fn, ANY_ACTIVE | P(PHASE_TERMINATED) | P(PHASE_ERROR))) return fmi2Error;
+    if (c->s.phase != PHASE_ERROR) update_derived(c);
+    for (size_t i = 0; i < nvr; i++) {
+        int solver;
+        const ModelVariable *v = find(vr[i], &solver);
+        if (!v || v->type != type) {
+            cosim_log(c, fmi2Error, "logStatusError", "%s: no %s variable with value reference %u",
+                      fn, type == VT_REAL ? "Real" : "Integer", (unsigned)vr[i]);
+            return fmi2Error;
+        }
+        void *p = field(c, v, solver);
+        if (type == VT_REAL) ((fmi2Real *)out)[i] = *(double *)p;
+        else ((fmi2Integer *)out)[i] = *(int *)p;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    return get_values((Instance *)comp, vr, nvr, value, VT_REAL, "fmi2GetReal");
+}
+
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    return get_values((Instance *)comp, vr, nvr, value, VT_INTEGER, "fmi2GetInteger");
+}
+
+static fmi2Status set_values(Instance *c, const fmi2ValueReference vr[], size_t nvr, const void *in,
+                             VarType type, const char *fn)
+{
+    if (nvr == 0) return fmi2OK;
+    if (!in_phase(c, fn, ANY_ACTIVE)) return fmi2Error;
+    int running = c->s.phase == PHASE_STEP || c->s.phase == PHASE_EVENT;
+    int tunable_changed = 0;
+    for (size_t i = 0; i < nvr; i++) {
+        int solver;
+        const ModelVariable *v = find(vr[i], &solver);
+        if (!v || v->type != type) {
+            cosim_log(c, fmi2Error, "logStatusError", "%s: no %s variable with value reference %u",
+                      fn, type == VT_REAL ? "Real" : "Integer", (unsigned)vr[i]);
+            return fmi2Error;
+        }
+        double x = type == VT_REAL ? ((const fmi2Real *)in)[i] : (double)((const fmi2Integer *)in)[i];
+        int settable = v->causality == CAUSALITY_INPUT ||
+                       (v->causality == CAUSALITY_PARAMETER &&
+                        (!running || v->variability == VARIABILITY_TUNABLE));
+        if (!settable) {
+            cosim_log(c, fmi2Error, "logStatusError", "Variable \"%s\" cannot be set %s", v->name,
+                      running ? "after initialisation (not an input or tunable parameter)"
+                              : "(not an input or parameter)");
+            return fmi2Error;
+        }
+        if (!isfinite(x)) {
+            cosim_log(c, fmi2Error, "logStatusError", "Variable \"%s\" (%g) must be finite", v->name, x);
+            return fmi2Error;
+        }
+        void *p = field(c, v, solver);
+        if (running && v->causality == CAUSALITY_PARAMETER) {
+            /* Check the new value before it is kept, so the instance stays valid. */
+            InstanceState saved = c->s;
+            if (type == VT_REAL) *(double *)p = x; else *(int *)p = (int)x;
+            if (check_parameters(c) != fmi2OK) {
+                c->s = saved;
+                return fmi2Error;
+            }
+            tunable_changed = 1;
+        } else if (type == VT_REAL) {
+            *(double *)p = x;
+        } else {
+            *(int *)p = (int)x;
+        }
+    }
+    if (tunable_changed) model_calculate_parameters(&c->s.m);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    return set_values((Instance *)comp, vr, nvr, value, VT_REAL, "fmi2SetReal");
+}
+
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    return set_values((Instance *)comp, vr, nvr, value, VT_INTEGER, "fmi2SetInteger");
+}
+
+/* No Boolean or String variables: only empty requests succeed. */
+fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{
+    (void)vr; (void)value;
+    if (nvr == 0) return fmi2OK;
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "fmi2GetBoolean: this model has no Boolean variables");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    (void)vr; (void)value;
+    if (nvr == 0) return fmi2OK;
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "fmi2GetString: this model has no String variables");
+    return fmi2Error;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+{
+    (void)vr; (void)value;
+    if (nvr == 0) return fmi2OK;
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "fmi2SetBoolean: this model has no Boolean variables");
+    return fmi2Error;
+}
+
+fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{
+    (void)vr; (void)value;
+    if (nvr == 0) return fmi2OK;
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "fmi2SetString: this model has no String variables");
+    return fmi2Error;
+}
+
+/* ---- FMU state ---------------------------------------------------------------- */
+
+/* Serialised layout: magic, GUID (fixed width), size of InstanceState, InstanceState. */
+#define STATE_MAGIC "COSIMST1"
+#define GUID_BYTES 64
+
+typedef struct {
+    char magic[8];
+    char guid[GUID_BYTES];
+    size_t size;
+} StateHeader;
+
+fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2GetFMUstate", ANY_ACTIVE | P(PHASE_TERMINATED))) return fmi2Error;
+    InstanceState *copy = (InstanceState *)*FMUstate;
+    if (!copy) copy = (InstanceState *)c->cb.allocateMemory(1, sizeof(InstanceState));
+    if (!copy) {
+        cosim_log(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: out of memory");
+        return fmi2Error;
+    }
+    *copy = c->s;
+    *FMUstate = copy;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate)
+{
+    Instance *c = (Instance *)comp;
+    if (!c || !FMUstate) return fmi2Error;
+    c->s = *(const InstanceState *)FMUstate;
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
+{
+    Instance *c = (Instance *)comp;
+    if (!c || !FMUstate) return fmi2Error;
+    if (*FMUstate) c->cb.freeMemory(*FMUstate);
+    *FMUstate = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate FMUstate, size_t *size)
+{
+    (void)comp;
+    (void)FMUstate;
+    *size = sizeof(StateHeader) + sizeof(InstanceState);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+                                 size_t size)
+{
+    Instance *c = (Instance *)comp;
+    StateHeader hdr;
+    if (!c || !FMUstate) return fmi2Error;
+    if (size < sizeof hdr + sizeof(InstanceState)) {
+        cosim_log(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: buffer of %zu bytes, need %zu",
+                  size, sizeof hdr + sizeof(InstanceState));
+        return fmi2Error;
+    }
+    memset(&hdr, 0, sizeof hdr);
+    memcpy(hdr.magic, STATE_MAGIC, 8);
+    strncpy(hdr.guid, MODEL_GUID, GUID_BYTES - 1);
+    hdr.size = sizeof(InstanceState);
+    memcpy(serializedState, &hdr, sizeof hdr);
+    memcpy(serializedState + sizeof hdr, FMUstate, sizeof(InstanceState));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate)
+{
+    Instance *c = (Instance *)comp;
+    StateHeader hdr;
+    if (!c || !FMUstate) return fmi2Error;
+    if (size != sizeof hdr + sizeof(InstanceState)) {
+        cosim_log(c, fmi2Error, "logStatusError",
+                  "fmi2DeSerializeFMUstate: %zu bytes given, a state of this model has %zu", size,
+                  sizeof hdr + sizeof(InstanceState));
+        return fmi2Error;
+    }
+    memcpy(&hdr, serializedState, sizeof hdr);
+    if (memcmp(hdr.magic, STATE_MAGIC, 8) != 0 || strncmp(hdr.guid, MODEL_GUID, GUID_BYTES - 1) != 0 ||
+        hdr.size != sizeof(InstanceState)) {
+        cosim_log(c, fmi2Error, "logStatusError",
+                  "fmi2DeSerializeFMUstate: the bytes are not a state of this build (GUID %s)", MODEL_GUID);
+        return fmi2Error;
+    }
+    InstanceState *copy = (InstanceState *)*FMUstate;
+    if (!copy) copy = (InstanceState *)c->cb.allocateMemory(1, sizeof(InstanceState));
+    if (!copy) return fmi2Error;
+    memcpy(copy, serializedState + sizeof hdr, sizeof(InstanceState));
+    *FMUstate = copy;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                        size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError",
+              "fmi2GetDirectionalDerivative is not provided (providesDirectionalDerivative=false)");
+    return fmi2Error;
+}
+
+/* ---- Model Exchange ------------------------------------------------------------ */
+
+fmi2Status fmi2EnterEventMode(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2EnterEventMode", P(PHASE_STEP) | P(PHASE_EVENT))) return fmi2Error;
+    c->s.phase = PHASE_EVENT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2NewDiscreteStates", P(PHASE_EVENT))) return fmi2Error;
+    int reset = model_event_update(&c->s.m, c->s.time);
+    c->s.n_events++;
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = reset ? fmi2True : fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2EnterContinuousTimeMode", P(PHASE_EVENT))) return fmi2Error;
+    c->s.phase = PHASE_STEP;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    Instance *c = (Instance *)comp;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!in_phase(c, "fmi2CompletedIntegratorStep", P(PHASE_STEP))) return fmi2Error;
+    c->s.n_steps++;
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2SetTime", RUNNING)) return fmi2Error;
+    c->s.time = time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2SetContinuousStates", P(PHASE_STEP) | P(PHASE_EVENT))) return fmi2Error;
+    if (nx != N_STATES) {
+        cosim_log(c, fmi2Error, "logStatusError", "fmi2SetContinuousStates: nx = %zu, model has %d states",
+                  nx, N_STATES);
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < model_n_variables; i++) {
+        int k = model_variables[i].state;
+        if (k >= 0 && !isfinite(x[k])) {
+            cosim_log(c, fmi2Error, "logStatusError", "State \"%s\" (%g) must be finite at t = %.17g s",
+                      model_variables[i].name, x[k], c->s.time);
+            return fmi2Error;
+        }
+    }
+    cosim_set_states(&c->s.m, x);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2GetDerivatives", RUNNING | P(PHASE_TERMINATED))) return fmi2Error;
+    if (nx != N_STATES) return fmi2Error;
+    if (N_STATES == 0) return fmi2OK;
+    model_derivatives(&c->s.m, c->s.time);
+    cosim_get_derivatives(&c->s.m, derivatives);
+    for (size_t i = 0; i < nx; i++)
+        if (!isfinite(derivatives[i])) {
+            cosim_log(c, fmi2Error, "logStatusError", "Derivative of state %zu is not finite at t = %.17g s",
+                      i, c->s.time);
+            return fmi2Error;
+        }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[], size_t ni)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2GetEventIndicators", RUNNING | P(PHASE_TERMINATED))) return fmi2Error;
+    if (ni != N_EVENT_INDICATORS) return fmi2Error;
+#if N_EVENT_INDICATORS > 0
+    model_event_indicators(&c->s.m, c->s.time, eventIndicators);
+#else
+    (void)eventIndicators;
+#endif
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
+{
+    Instance *c = (Instance *)comp;
+    if (!in_phase(c, "fmi2GetContinuousStates", RUNNING | P(PHASE_TERMINATED))) return fmi2Error;
+    if (nx != N_STATES) return fmi2Error;
+    cosim_get_states(&c->s.m, x);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nominal[], size_t nx)
+{
+    (void)comp;
+    if (nx != N_STATES) return fmi2Error;
+    if (N_STATES > 0) cosim_get_nominals(x_nominal);
+    return fmi2OK;
+}
+
+/* ---- Co-Simulation -------------------------------------------------------------- */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr; (void)order; (void)value;
+    if (nvr == 0) return fmi2OK;
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError",
+              "fmi2SetRealInputDerivatives: canInterpolateInputs=false (inputs are held over a step)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr; (void)order; (void)value;
+    if (nvr == 0) return fmi2OK;
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError",
+              "fmi2GetRealOutputDerivatives: maxOutputDerivativeOrder=0");
+    return fmi2Error;
+}
+
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    Instance *c = (Instance *)comp;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!in_phase(c, "fmi2DoStep", P(PHASE_STEP))) return fmi2Error;
+    if (!(communicationStepSize > 0.0) || !isfinite(currentCommunicationPoint)) {
+        cosim_log(c, fmi2Error, "logStatusError", "fmi2DoStep: step size %g s must be > 0",
+                  communicationStepSize);
+        return fmi2Error;
+    }
+    /* The master's communication points are authoritative (t0 + k*h, not accumulated). */
+    c->s.time = currentCommunicationPoint;
+    for (size_t i = 0; i < model_n_variables; i++)
+        if (model_variables[i].causality == CAUSALITY_INPUT) {
+            double u = value_of(c, &model_variables[i], 0);
+            if (!isfinite(u)) {
+                cosim_log(c, fmi2Error, "logStatusError", "Input \"%s\" (%g) must be finite",
+                          model_variables[i].name, u);
+                return fail(c);
+            }
+        }
+    if (cosim_integrate(c, currentCommunicationPoint + communicationStepSize) != fmi2OK) return fail(c);
+    model_outputs(&c->s.m, c->s.time);
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component comp)
+{
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "fmi2CancelStep: fmi2DoStep is synchronous");
+    return fmi2Error;
+}
+
+static fmi2Status no_status(fmi2Component comp, const char *fn)
+{
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "%s: fmi2DoStep is synchronous, no pending status", fn);
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    (void)s; (void)value;
+    return no_status(c, "fmi2GetStatus");
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    Instance *inst = (Instance *)c;
+    if (inst && s == fmi2LastSuccessfulTime) {
+        *value = inst->s.time;
+        return fmi2OK;
+    }
+    return no_status(c, "fmi2GetRealStatus");
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)s; (void)value;
+    return no_status(c, "fmi2GetIntegerStatus");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    (void)s; (void)value;
+    return no_status(c, "fmi2GetBooleanStatus");
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)s; (void)value;
+    return no_status(c, "fmi2GetStringStatus");
+}

@@ -1,0 +1,226 @@
+/*
+ * integrator.c -- the embedded integrator of the Co-Simulation interface.
+ *
+ * Dormand-Prince 5(4) (Dormand & Prince 1980; coefficients, error estimate and
+ * the 4th-order dense output as in Hairer, Norsett & Wanner, "Solving Ordinary
+ * Differential Equations I", section II.5 and code DOPRI5), local extrapolation,
+ * mixed error norm |err_i| / (atol*nominal_i + rtol*|x_i|) (RMS over states), PI-free step-size controller with safety
+ * factor 0.9 and limits [0.2, 5]. Inputs are held over the communication step.
+ *
+ * Events: after each accepted step the event indicators are evaluated at the new
+ * state with the discrete modes frozen; if one changes sign, the crossing is
+ * bracketed by bisection on the dense output to EVENT_TOL, the step is cut at the
+ * far end of the bracket (the indicator has the new sign there), model_event_update
+ * switches modes, and integration restarts from that point.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "instance.h"
+
+#define EVENT_TOL 1e-12     /* width of the located crossing bracket [s] */
+#define SAFETY 0.9
+#define FAC_MIN 0.2
+#define FAC_MAX 5.0
+
+static const double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
+static const double a21 = 1.0 / 5;
+static const double a31 = 3.0 / 40, a32 = 9.0 / 40;
+static const double a41 = 44.0 / 45, a42 = -56.0 / 15, a43 = 32.0 / 9;
+static const double a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561,
+                    a54 = -212.0 / 729;
+static const double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247,
+                    a64 = 49.0 / 176, a65 = -5103.0 / 18656;
+static const double a71 = 35.0 / 384, a73 = 500.0 / 1113, a74 = 125.0 / 192,
+                    a75 = -2187.0 / 6784, a76 = 11.0 / 84;
+static const double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920,
+                    e5 = -17253.0 / 339200, e6 = 22.0 / 525, e7 = -1.0 / 40;
+static const double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32700410799.0,
+                    d4 = -10690763975.0 / 1880347072.0, d5 = 701980252875.0 / 199316789632.0,
+                    d6 = -1453857185.0 / 822651844.0, d7 = 69997945.0 / 29380423.0;
+
+/* One right-hand-side evaluation at a trial state. */
+static void rhs(ModelData *m, double t, const double *x, double *dx)
+{
+    cosim_set_states(m, x);
+    model_derivatives(m, t);
+    cosim_get_derivatives(m, dx);
+}
+
+typedef struct {
+    double k[7][COSIM_NX];
+    double x0[COSIM_NX], x1[COSIM_NX];
+    double t0, h;
+} Step;
+
+/* Attempt one step of size h from (t, x0); returns the scaled error norm. */
+static double dopri_step(ModelData *m, double t, double h, Step *st, const SolverSettings *sv,
+                         const double *c_nominal)
+{
+    double (*k)[COSIM_NX] = st->k;
+    double y[COSIM_NX];
+    const double *x = st->x0;
+    int i;
+    const int n = N_STATES;
+
+    st->t0 = t;
+    st->h = h;
+    rhs(m, t, x, k[0]);
+    for (i = 0; i < n; i++) y[i] = x[i] + h * a21 * k[0][i];
+    rhs(m, t + c2 * h, y, k[1]);
+    for (i = 0; i < n; i++) y[i] = x[i] + h * (a31 * k[0][i] + a32 * k[1][i]);
+    rhs(m, t + c3 * h, y, k[2]);
+    for (i = 0; i < n; i++) y[i] = x[i] + h * (a41 * k[0][i] + a42 * k[1][i] + a43 * k[2][i]);
+    rhs(m, t + c4 * h, y, k[3]);
+    for (i = 0; i < n; i++)
+        y[i] = x[i] + h * (a51 * k[0][i] + a52 * k[1][i] + a53 * k[2][i] + a54 * k[3][i]);
+    rhs(m, t + c5 * h, y, k[4]);
+    for (i = 0; i < n; i++)
+        y[i] = x[i] + h * (a61 * k[0][i] + a62 * k[1][i] + a63 * k[2][i] + a64 * k[3][i] +
+                           a65 * k[4][i]);
+    rhs(m, t + h, y, k[5]);
+    for (i = 0; i < n; i++)
+        st->x1[i] = x[i] + h * (a71 * k[0][i] + a73 * k[2][i] + a74 * k[3][i] +
+                                a75 * k[4][i] + a76 * k[5][i]);
+    rhs(m, t + h, st->x1, k[6]);
+
+    double sum = 0.0;
+    for (i = 0; i < n; i++) {
+        double err = h * (e1 * k[0][i] + e3 * k[2][i] + e4 * k[3][i] + e5 * k[4][i] +
+                          e6 * k[5][i] + e7 * k[6][i]);
+        double scale = sv->atol * c_nominal[i] + sv->rtol * fmax(fabs(x[i]), fabs(st->x1[i]));
+        sum += (err / scale) * (err / scale);
+    }
+    return n > 0 ? sqrt(sum / n) : 0.0;
+}
+
+/* 4th-order continuous extension at t0 + theta*h, 0 <= theta <= 1. */
+static void dense(const Step *st, double theta, double *x)
+{
+    const double (*k)[COSIM_NX] = st->k;
+    const double h = st->h, theta1 = 1.0 - theta;
+    for (int i = 0; i < N_STATES; i++) {
+        double ydiff = st->x1[i] - st->x0[i];
+        double bspl = h * k[0][i] - ydiff;
+        double r4 = ydiff - h * k[6][i] - bspl;
+        double r5 = h * (d1 * k[0][i] + d3 * k[2][i] + d4 * k[3][i] + d5 * k[4][i] +
+                         d6 * k[5][i] + d7 * k[6][i]);
+        x[i] = st->x0[i] + theta * (ydiff + theta1 * (bspl + theta * (r4 + theta1 * r5)));
+    }
+}
+
+#if N_EVENT_INDICATORS > 0
+static void indicators_at(ModelData *m, double t, const double *x, double *z)
+{
+    cosim_set_states(m, x);
+    model_event_indicators(m, t, z);
+}
+
+/* Has any indicator changed side between z0 and z1? ("positive" vs "not positive") */
+static int crossed(const double *z0, const double *z1)
+{
+    for (int j = 0; j < N_EVENT_INDICATORS; j++)
+        if ((z0[j] > 0.0) != (z1[j] > 0.0)) return 1;
+    return 0;
+}
+#endif
+
+fmi2Status cosim_integrate(Instance *c, double t_end)
+{
+    InstanceState *s = &c->s;
+    ModelData *m = &s->m;
+    const SolverSettings *sv = &s->solver;
+    Step st;
+    long substeps = 0;
+    double t = s->time;
+    double h = s->h_internal > 0.0 ? s->h_internal : t_end - t;
+
+    if (N_STATES == 0) {
+        s->time = t_end;
+        return fmi2OK;
+    }
+    double nominal[COSIM_NX];
+    cosim_get_nominals(nominal);
+    cosim_get_states(m, st.x0);
+#if N_EVENT_INDICATORS > 0
+    double z0[COSIM_NZ], z1[COSIM_NZ], zm[COSIM_NZ], xm[COSIM_NX];
+    indicators_at(m, t, st.x0, z0);
+#endif
+
+    while (t < t_end) {
+        /* Take the remaining interval whole if the proposal would leave a sliver. */
+        int last = (t + h * 1.01 >= t_end);
+        double h_try = last ? t_end - t : h;
+        if (h_try < 1e-15 * fmax(1.0, fabs(t))) {
+            cosim_log(c, fmi2Error, "logStatusError",
+                      "Embedded integrator: step size underflow (%g s) at t = %.17g s", h_try, t);
+            cosim_set_states(m, st.x0);
+            return fmi2Error;
+        }
+        if (++substeps > sv->max_substeps) {
+            cosim_log(c, fmi2Error, "logStatusError",
+                      "Embedded integrator: more than max_substeps = %d internal steps in the "
+                      "communication step ending at t = %.17g s (now at t = %.17g s); raise "
+                      "\"max_substeps\" or loosen \"rtol\"/\"atol\"",
+                      sv->max_substeps, t_end, t);
+            cosim_set_states(m, st.x0);
+            return fmi2Error;
+        }
+        double err = dopri_step(m, t, h_try, &st, sv, nominal);
+        if (!(err == err)) err = 1e10;  /* NaN stage: treat as rejected, shrink */
+        double fac = err > 0.0 ? SAFETY * pow(err, -0.2) : FAC_MAX;
+        fac = fmin(FAC_MAX, fmax(FAC_MIN, fac));
+        if (err > 1.0) {
+            h = h_try * fmin(1.0, fac);
+            continue;
+        }
+        double t_new = last ? t_end : t + h_try;
+        double *x_new = st.x1;
+        int event = 0;
+#if N_EVENT_INDICATORS > 0
+        indicators_at(m, t_new, st.x1, z1);
+        if (crossed(z0, z1)) {
+            double lo = 0.0, hi = 1.0;
+            while ((hi - lo) * h_try > EVENT_TOL) {
+                double mid = 0.5 * (lo + hi);
+                dense(&st, mid, xm);
+                indicators_at(m, t + mid * h_try, xm, zm);
+                if (crossed(z0, zm)) hi = mid; else lo = mid;
+            }
+            if (hi < 1.0) {
+                dense(&st, hi, xm);
+                x_new = xm;
+                t_new = t + hi * h_try;
+            }
+            event = 1;
+        }
+#endif
+        memcpy(st.x0, x_new, sizeof(double) * N_STATES);
+        cosim_set_states(m, st.x0);
+        t = t_new;
+        s->n_steps++;
+        const char *bad = cosim_nonfinite_state(m);
+        if (bad) {
+            cosim_log(c, fmi2Error, "logStatusError",
+                      "State \"%s\" is not finite at t = %.17g s", bad, t);
+            return fmi2Error;
+        }
+        if (event) {
+            s->n_events++;
+            cosim_log(c, fmi2OK, "logEvents", "Event indicator crossing located at t = %.17g s", t);
+            if (model_event_update(m, t)) cosim_get_states(m, st.x0);
+#if N_EVENT_INDICATORS > 0
+            indicators_at(m, t, st.x0, z0);
+#endif
+        } else {
+#if N_EVENT_INDICATORS > 0
+            memcpy(z0, z1, sizeof z0);
+#endif
+            /* A final step shortened to hit t_end says nothing about the step size. */
+            if (!last || h_try >= h) h = h_try * fac;
+        }
+    }
+    s->time = t_end;
+    s->h_internal = h;
+    return fmi2OK;
+}

@@ -1,0 +1,81 @@
+"""The VSSVS design of paper 002 and the linearisation feeding it, against the published values.
+
+Sources
+-------
+1. Paper 002 (Yuan, Sun et al., "Variable saturation soft variable structure control of magnetic
+   bearing"), eq (34): k1 = [16, 0.5]', k2 = [5, 15]', R = [[10.0963, 0.0012], [0.0012, 0.0239]].
+2. Paper 002, eqs (32)-(33) with section 4.3 and Table 1: states x1 = -x, x2 = -x',
+   A = [[0, 1], [k_x/m, 0]], B = [[0], [k_ix/m]], k_x = 250 N/mm, k_ix = 42 N/A, m = 1 kg.
+3. Paper 002, section 4.3, design steps 1-4 (eqs 29-31): the printed design is presented as one
+   that passes them (A - B k1' stable, R > 0, A - B(k1 + k2)' stable, Q(1) > 0).
+4. Paper 002, section 4.3: k_x = k_y ~ 250 N/mm, k_ix = k_iy ~ 42 N/A, k_z ~ 420 N/mm,
+   k_iz ~ 60 N/A (ANSOFT, at the centre), compared with ``cosim.design.linearize`` on the
+   amb3dof FMU.
+
+Q(0) is "arbitrary" in the paper; Q(0) = I on the model of source 2 reproduces source 1 to every
+printed digit (``cosim.design.vssvs.paper_design``). u0 is not printed and does not enter R.
+"""
+import numpy as np
+import pytest
+
+from cosim.design.vssvs import PAPER_K1, PAPER_K2, paper_design
+
+#: (id, (row, column), printed value [1]); tolerance: half a unit of the 4th printed decimal,
+#: the rounding the paper applied.
+R_ROWS = [("R11", (0, 0), 10.0963), ("R12", (0, 1), 0.0012), ("R21", (1, 0), 0.0012),
+          ("R22", (1, 1), 0.0239)]
+PRINT_ROUNDING = 0.5e-4
+
+
+@pytest.fixture(scope="module")
+def design():
+    return paper_design()
+
+
+@pytest.mark.parametrize("name, index, printed", R_ROWS, ids=[r[0] for r in R_ROWS])
+def test_r_of_eq34_from_q_identity(design, name, index, printed):
+    got = design.R[index]
+    assert abs(got - printed) <= PRINT_ROUNDING, \
+        f"{name} = {got:.6f} vs paper 002 eq (34) ({printed}), Q(0) = I on the model of eq (33)"
+
+
+def test_model_and_gains_are_the_papers(design):
+    """Source 2 and 1, exactly (they are inputs, printed as integers or one decimal)."""
+    np.testing.assert_array_equal(design.A, [[0.0, 1.0], [250.0, 0.0]])
+    np.testing.assert_array_equal(design.B, [[0.0], [42.0]])
+    np.testing.assert_array_equal(design.k1, PAPER_K1)
+    np.testing.assert_array_equal(design.k2, PAPER_K2)
+
+
+CLAIMS = ["step 1: A - B k1' is Hurwitz", "step 2: Q(0) > 0 and R > 0",
+          "step 4: A - B(k1 + k2)' is Hurwitz", "step 4: Q(1) = -(A(1)'R + R A(1)) > 0"]
+
+
+@pytest.mark.parametrize("claim", CLAIMS, ids=["step1", "step2", "step4-hurwitz", "step4-Q1"])
+def test_design_steps_hold_for_the_printed_design(design, claim):
+    """Exact (a yes/no property) - source 3."""
+    assert design.checks[claim], f"{claim} fails for the design of paper 002 eq (34)"
+
+
+@pytest.fixture(scope="module")
+def linearization():
+    from cosim.errors import CosimError
+    from cosim.design.linearize import linearize_fmu
+    try:
+        return linearize_fmu("amb3dof")
+    except (ImportError, CosimError) as exc:
+        pytest.skip(f"amb3dof FMU not available for linearisation: {exc}")
+
+
+#: (id, axis index, which matrix, value [4]). Tolerance 3 %: the paper reads the slopes off
+#: ANSOFT curves (Fig. 7) and prints them as "about" (约), with two or three digits.
+COEFFICIENTS = [("k_x", 0, "stiffness", 250e3), ("k_y", 1, "stiffness", 250e3),
+                ("k_z", 2, "stiffness", 420e3), ("k_ix", 0, "current_gain", 42.0),
+                ("k_iy", 1, "current_gain", 42.0), ("k_iz", 2, "current_gain", 60.0)]
+
+
+@pytest.mark.parametrize("name, k, matrix, paper", COEFFICIENTS, ids=[c[0] for c in COEFFICIENTS])
+def test_linearised_fmu_coefficients(linearization, name, k, matrix, paper):
+    got = getattr(linearization, matrix)[k, k]
+    assert got == pytest.approx(paper, rel=0.03), \
+        f"{name} = {got:.5g} from cosim.design.linearize vs paper 002 section 4.3 ({paper:.5g})"
