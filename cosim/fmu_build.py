@@ -65,6 +65,7 @@ _UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
     "Wb": ({"kg": 1, "m": 2, "s": -2, "A": -1}, {}),
     "W": ({"kg": 1, "m": 2, "s": -3}, {}),
     "s": ({"s": 1}, {"ms": 1e3}),
+    "Hz": ({"s": -1}, {"kHz": 1e-3}),
 }
 _DIMENSIONLESS = {"", "1"}
 _SOLVER_VR_BASE = 1_000_000          # COSIM_VR_SOLVER_BASE in fmus/include/model.h

@@ -106,7 +106,7 @@ const ModelVariable model_variables[] = {
      "", "", "1: magnetic forces on; 0: off (contact and energy checks)", 1.0,
      offsetof(ModelData, magnets), COSIM_NOT_STATE},
     PAR(i_max, "A", "", "amplifier current limit (rated current, Table 1)", 4.0),
-    PAR(amp_bandwidth, "", "", "current-loop bandwidth of the amplifiers [Hz] (no Hz unit in the build yet)", 2000.0),
+    PAR(amp_bandwidth, "Hz", "kHz", "current-loop bandwidth of the amplifiers", 2000.0),
     PAR(clearance_radial, "m", "mm", "auxiliary bearing radial clearance", 0.2e-3),
     PAR(clearance_axial, "m", "mm", "auxiliary bearing axial clearance", 0.25e-3),
     PAR(k_contact, "N/m", "", "auxiliary bearing contact stiffness", 5e8),
