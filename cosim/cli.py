@@ -57,6 +57,7 @@ def _run(a):
     result = run_scenario(a.scenario, overrides=_overrides(a.set), out_dir=a.out,
                           report=not a.no_report)
     print(result.summary())
+    return 0 if result.ok else 1
 
 
 def _batch(a):

@@ -33,13 +33,15 @@ def zoh_transition(k: float, m: float, force: float, h: float) -> np.ndarray:
 
 
 class LinearAmbPlant(PythonSlave):
-    """Rotor on the linearised bearing: inputs current commands (A), outputs positions (m) and
-    velocities (m/s). Defaults are paper 002 section 4.3: k_x = k_y = 250 N/mm,
+    """Rotor on the linearised bearing: inputs current commands (A), outputs positions (m),
+    velocities (m/s) and the positions an ideal sensor measures (``x_meas``: no runout). Defaults are paper 002 section 4.3: k_x = k_y = 250 N/mm,
     k_ix = k_iy = 42 N/A, k_z = 420 N/mm, k_iz = 60 N/A, m = 1 kg (Table 1)."""
 
     inputs = tuple(Port(f"i_cmd_{a}", "A", 0.0, f"coil current on {a}") for a in AXES)
     outputs = (tuple(Port(a, "m", 0.0, f"rotor position {a}") for a in AXES)
-               + tuple(Port(f"v_{a}", "m/s", 0.0, f"rotor velocity {a}") for a in AXES))
+               + tuple(Port(f"v_{a}", "m/s", 0.0, f"rotor velocity {a}") for a in AXES)
+               + tuple(Port(f"{a}_meas", "m", 0.0, f"measured position {a} (ideal sensor)")
+                       for a in AXES))
     parameters = (
         Param("m", 1.0, "kg", "rotor mass"),
         Param("k_x", 250e3, "N/m", "displacement stiffness x"),
@@ -67,6 +69,7 @@ class LinearAmbPlant(PythonSlave):
     def _publish(self):
         self.out[0:3] = self.state[:, 0]
         self.out[3:6] = self.state[:, 1]
+        self.out[6:9] = self.state[:, 0]
 
     def step(self, t, h):
         p = self.p

@@ -406,6 +406,20 @@ void model_event_indicators(const ModelData *m, double t, double *z)
     }
 }
 
+/* Sign of the force pressing the rotor into contact j with that contact's own force absent:
+ * it decides a rotor at rest exactly at the clearance (the liftoff start), where penetration
+ * and its rate are both zero and a root finder sees no crossing. */
+static int pressing(const ModelData *m, int j)
+{
+    double fm[3], fa[3], ft[3];
+    all_forces(m, fm, fa, ft);
+    if (j == 0) {
+        const double r = hypot(m->x, m->y);
+        return r > 0.0 && (ft[0] * m->x + ft[1] * m->y) / r > 0.0;
+    }
+    return j == 1 ? ft[2] > 0.0 : ft[2] < 0.0;
+}
+
 int model_event_update(ModelData *m, double t)
 {
     (void)t;
@@ -413,13 +427,15 @@ int model_event_update(ModelData *m, double t)
         double pen, rate, nf;
         contact_law(m, j, &pen, &rate, &nf);
         /* A root finder may hand over the crossing with the indicator exactly 0 (CVODE does),
-         * so zero counts as crossed when the motion goes that way. A rotor released at rest
-         * exactly at the clearance stays free until it presses in (never held when it moves
-         * away). */
+         * so zero counts as crossed when the motion goes that way; at rest exactly at the
+         * clearance the forces decide (held while pressed in, free when pulled away). */
+        const int at_rest_on_it = pen == 0.0 && rate == 0.0;
         if (m->in_contact[j])
-            m->in_contact[j] = !(nf < 0.0 || (nf == 0.0 && rate <= 0.0));
+            m->in_contact[j] = !(nf < 0.0 || (nf == 0.0 && rate < 0.0) ||
+                                 (at_rest_on_it && !pressing(m, j)));
         else
-            m->in_contact[j] = pen >= 0.0 && nf >= 0.0 && (pen > 0.0 || rate > 0.0);
+            m->in_contact[j] = pen >= 0.0 && nf >= 0.0 &&
+                               (pen > 0.0 || rate > 0.0 || (at_rest_on_it && pressing(m, j)));
     }
     return 0;
 }

@@ -1,0 +1,355 @@
+"""Running one batch row in an isolated process, and installing its results atomically.
+
+Both executors of :mod:`cosim.batch` end here:
+
+- the local pool starts one process per row (``run_local_row``) that runs the resolved scenario
+  into a hidden work folder inside the row folder and installs the files into the row folder;
+- a Dask task (``run_remote_row``) starts ``python -m cosim.batch_worker WORKDIR`` as a
+  subprocess on the worker, with a per-row timeout, and returns the files' bytes to the client,
+  which installs them (the workers need no shared disk).
+
+A row folder is complete when it holds a ``run.json``: installing removes the old ``run.json``
+first, replaces every other file atomically (temp file in the same folder + ``os.replace``) and
+writes ``run.json`` last (DESIGN.md section 12).
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import datetime as _dt
+import faulthandler
+import importlib
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+from cosim.errors import CosimError
+from cosim.results import TEMP_MARK, versions
+from cosim.results import write_bytes_atomic as write_atomic
+
+#: Hidden names inside a row folder: work folders of running rows and temp files of writers.
+PARTIAL_PREFIX = ".partial-"
+CRASH_LOG = ".crash.log"
+RUN_JSON = "run.json"
+
+#: Imported by the fork server of the local pool, so that every row process forked from it
+#: starts with the simulator loaded instead of importing numpy, pandas, pyarrow and fmpy again.
+WARM_MODULES = ("cosim.scenario", "cosim.execution", "cosim.slaves.fmu_slave", "fmpy.fmi2",
+                "fmpy.fmi3", "pyarrow.parquet")
+for _name in WARM_MODULES:
+    with contextlib.suppress(ImportError):
+        importlib.import_module(_name)
+
+
+def now_iso() -> str:
+    """The current UTC time as ISO 8601 (run.json ``started``)."""
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def dumps(obj) -> bytes:
+    """JSON as written to run.json, batch.json (NaN written as null: JSON has no NaN)."""
+    return (json.dumps(_finite(obj), indent=2, ensure_ascii=False) + "\n").encode()
+
+
+def _finite(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {str(k): _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def is_result_file(name: str) -> bool:
+    """Files of a run folder that belong to the result (not hidden work or temp files)."""
+    return not name.startswith(".") and TEMP_MARK not in name
+
+
+def install_row(row_dir: Path, files: dict[str, Path | bytes], run_json: dict) -> None:
+    """Install a row's result files into ``row_dir``, ``run.json`` last.
+
+    ``files`` maps file names to a path (moved with ``os.replace``, same file system) or bytes
+    (written atomically). Result files of an earlier run that the new run did not produce are
+    removed, so the folder never mixes two runs.
+    """
+    row_dir.mkdir(parents=True, exist_ok=True)
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(row_dir / RUN_JSON)
+    for name, content in files.items():
+        if name == RUN_JSON or not is_result_file(name) or "/" in name or "\\" in name:
+            continue
+        if isinstance(content, bytes):
+            write_atomic(row_dir / name, content)
+        else:
+            os.replace(content, row_dir / name)
+    for old in row_dir.iterdir():
+        if old.is_file() and is_result_file(old.name) and old.name not in files \
+                and old.name != RUN_JSON:
+            old.unlink()
+    write_atomic(row_dir / RUN_JSON, dumps(run_json))
+
+
+def result_files(work_dir: Path) -> dict[str, Path]:
+    """Result files a scenario run left in ``work_dir`` (without run.json)."""
+    return {p.name: p for p in sorted(work_dir.iterdir())
+            if p.is_file() and is_result_file(p.name) and p.name != RUN_JSON}
+
+
+def execute_row(job: dict, work_dir: Path) -> dict:
+    """Run the resolved scenario of ``job`` into ``work_dir``; the run.json of the row.
+
+    ``job`` holds ``run_id``, ``label`` (how messages name the row), ``resolved`` (the scenario
+    as plain data), ``scenario_path``, ``overrides``, ``row_hash``, ``csv``, ``line``. A
+    failure of the scenario (an exception, or a run.json written with status ``failed``) gives
+    status ``failed`` with the reason prefixed by the row's label; this function does not raise.
+    """
+    started = now_iso()
+    t0 = time.perf_counter()
+    error = None
+    try:
+        from cosim.scenario import run_resolved
+        run_resolved(job["resolved"], work_dir, scenario_path=job["scenario_path"],
+                     overrides=job["overrides"], run_id=job["run_id"])
+    except CosimError as exc:
+        error = str(exc)
+    except Exception as exc:  # a bug in a user's slave must cost only its row
+        frame = traceback.extract_tb(exc.__traceback__)[-1]
+        error = (f"{type(exc).__name__}: {exc} (at {frame.filename}:{frame.lineno} in "
+                 f"{frame.name})")
+    duration = time.perf_counter() - t0
+    run_json = {}
+    written = work_dir / RUN_JSON
+    if written.is_file():
+        with contextlib.suppress(ValueError, OSError):
+            loaded = json.loads(written.read_text())
+            if isinstance(loaded, dict):
+                run_json = loaded
+        written.unlink()
+    if error is None and run_json.get("status") not in (None, "ok"):
+        error = run_json.get("error") or f"scenario run ended with status {run_json['status']!r}"
+    return finish_run_json(job, run_json, "ok" if error is None else "failed",
+                           None if error is None else f"{job['label']}: {error}",
+                           run_json.get("duration", duration) if error is None else duration,
+                           started)
+
+
+def finish_run_json(job: dict, run_json: dict, status: str, error: str | None,
+                    duration: float, started: str | None = None) -> dict:
+    """The row's run.json: the scenario's own run.json (if any) with the batch's fields set."""
+    out = dict(run_json)
+    out.update({
+        "run_id": job["run_id"],
+        "status": status,
+        "error": error,
+        "duration": float(duration),
+        "scenario_path": job["scenario_path"],
+        "overrides": job["overrides"],
+        "row_hash": job["row_hash"],
+        "batch": {"csv": job["csv"], "line": job["line"]},
+    })
+    # The client's resolved scenario, not a worker's copy with FMUs at temporary paths.
+    if job.get("resolved") is not None:
+        out["scenario"] = job["resolved"]
+    out.setdefault("scenario", None)
+    out.setdefault("fmus", {})
+    out.setdefault("versions", versions())
+    out.setdefault("started", started or now_iso())
+    out.setdefault("seed", None)
+    out.setdefault("events", [])
+    return out
+
+
+def die_with_parent() -> None:
+    """Ask Linux to SIGKILL this process when its parent dies, so that the row subprocess of a
+    Dask worker that was killed does not run on unseen (no-op elsewhere)."""
+    if not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        if os.getppid() == 1:  # the parent died before prctl took effect
+            os._exit(1)
+
+
+def _exit_when_batch_dies() -> None:
+    """Kill this row process when the batch process that started it dies (even by SIGKILL),
+    so that no orphan finishes a row behind the back of the rerun. The row's parent is the fork
+    server, which lives on while rows hold its pipe, so PR_SET_PDEATHSIG alone is not enough;
+    the multiprocessing parent sentinel becomes ready when the batch process is gone."""
+    import multiprocessing
+    import threading
+    from multiprocessing.connection import wait
+
+    parent = multiprocessing.parent_process()
+    if parent is None or parent.sentinel is None:
+        return
+
+    def watch():
+        wait([parent.sentinel])
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=watch, name="cosim-batch-watch", daemon=True).start()
+
+
+def run_local_row(job: dict, row_dir: str) -> None:
+    """Process target of the local pool: run the row and install it into ``row_dir``."""
+    _exit_when_batch_dies()
+    row_dir = Path(row_dir)
+    work_dir = row_dir / f"{PARTIAL_PREFIX}{os.getpid()}"
+    work_dir.mkdir(parents=True, exist_ok=True)
+    with open(work_dir / CRASH_LOG, "w") as crash:
+        faulthandler.enable(crash, all_threads=False)
+        run_json = execute_row(job, work_dir)
+        install_row(row_dir, result_files(work_dir), run_json)
+    shutil.rmtree(work_dir, ignore_errors=True)
+
+
+def crash_message(exitcode: int | None, log: str) -> str:
+    """Why a row process ended without a result: the signal and the Python frame it died in."""
+    if exitcode is not None and exitcode < 0:
+        try:
+            what = f"signal {signal.Signals(-exitcode).name}"
+        except ValueError:
+            what = f"signal {-exitcode}"
+    else:
+        what = f"exit code {exitcode}"
+    where = ""
+    frames = [ln.strip() for ln in log.splitlines() if ln.strip().startswith("File ")]
+    if frames:
+        # faulthandler lists the most recent call first; three frames reach from a library
+        # call (ctypes, an FMU wrapper) back to the user's slave.
+        where = "; Python stack at the crash (innermost first): " + " <- ".join(frames[:3])
+    return f"the row's process died with {what} before finishing{where}"
+
+
+def _read_text(path: Path, limit: int = 20000) -> str:
+    try:
+        with open(path, "rb") as f:
+            return f.read(limit).decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def partial_crash_log(work_dir: Path) -> str:
+    """The faulthandler output a crashed local row left in its work folder."""
+    return _read_text(work_dir / CRASH_LOG)
+
+
+def run_remote_row(job: dict, fmu_blobs: dict[str, bytes], timeout: float | None) -> dict:
+    """Dask task: run one row in a subprocess on this worker; the row's files and run.json.
+
+    ``fmu_blobs`` maps each FMU path of the client's resolved scenario to the FMU's bytes; they
+    are written to a temporary folder here and the scenario is pointed at the copies. Returns
+    ``{"run_json": dict, "files": {name: bytes}}``; never raises for a failing, crashing or
+    hanging row (the subprocess is killed after ``timeout`` seconds).
+    """
+    started = now_iso()
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="cosim-row-") as tmp:
+        tmp = Path(tmp)
+        local = {}
+        for i, (path, blob) in enumerate(sorted(fmu_blobs.items())):
+            copy = tmp / "fmus" / str(i) / Path(path).name
+            copy.parent.mkdir(parents=True)
+            copy.write_bytes(blob)
+            local[path] = str(copy)
+        worker_job = dict(job, resolved=_replace_strings(job["resolved"], local))
+        work_dir = tmp / "run"
+        work_dir.mkdir()
+        env = dict(os.environ)
+        # The subprocess must import what this worker imports (cosim, users' slave modules).
+        env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+        status, returncode, stderr = _run_subprocess(worker_job, work_dir, env, timeout)
+        if status == "timeout":
+            return {"run_json": finish_run_json(
+                job, {}, "timeout", f"{job['label']}: did not finish within the timeout of "
+                f"{timeout:g} s; its process was killed", time.perf_counter() - t0, started),
+                "files": {}}
+        answer = work_dir / ".run.json"
+        if returncode != 0 or not answer.is_file():
+            return {"run_json": finish_run_json(
+                job, {}, "failed", f"{job['label']}: {crash_message(returncode, stderr)}",
+                time.perf_counter() - t0, started), "files": {}}
+        run_json = json.loads(answer.read_text())
+        run_json["scenario"] = job["resolved"]
+        for entry in (run_json.get("fmus") or {}).values():
+            if isinstance(entry, dict) and entry.get("path") in local.values():
+                entry["path"] = next(k for k, v in local.items() if v == entry["path"])
+        files = {name: p.read_bytes() for name, p in result_files(work_dir).items()}
+        return {"run_json": run_json, "files": files}
+
+
+#: Limit (s) on starting Python and importing the simulator in a Dask row's subprocess; the
+#: row's own timeout counts from when the subprocess is ready to run.
+STARTUP_LIMIT = 300.0
+_READY = b"R"
+
+
+def _run_subprocess(job: dict, work_dir: Path, env: dict, timeout: float | None):
+    """Run ``python -m cosim.batch_worker`` on ``job``; ``(status, returncode, stderr)`` with
+    status ``done`` or ``timeout``. The timeout starts when the subprocess reports that its
+    imports are done, so a loaded worker's slow interpreter start is not charged to the row."""
+    import select
+
+    err_path = work_dir.parent / "stderr.txt"
+    with open(err_path, "wb") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "cosim.batch_worker", str(work_dir)],
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err,
+                                env=env)
+        try:
+            proc.stdin.write(json.dumps(job).encode())
+            proc.stdin.close()
+        except BrokenPipeError:
+            pass  # it died at start; its exit code and stderr say why
+        try:
+            ready, _, _ = select.select([proc.stdout], [], [], STARTUP_LIMIT)
+            if ready:
+                proc.stdout.read(1)
+            proc.wait(timeout=timeout)
+            status = "done"
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            status = "timeout"
+        finally:
+            proc.stdout.close()
+    return status, proc.returncode, _read_text(err_path)
+
+
+def _replace_strings(obj, mapping: dict[str, str]):
+    if isinstance(obj, str):
+        return mapping.get(obj, obj)
+    if isinstance(obj, dict):
+        return {k: _replace_strings(v, mapping) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_replace_strings(v, mapping) for v in obj]
+    return obj
+
+
+def _subprocess_main(work_dir: str) -> int:
+    """``python -m cosim.batch_worker WORKDIR``: job JSON on stdin, results in WORKDIR."""
+    die_with_parent()
+    faulthandler.enable(sys.stderr, all_threads=False)
+    job = json.loads(sys.stdin.buffer.read())
+    sys.stdout.buffer.write(_READY)  # imports done: the row's timeout starts now
+    sys.stdout.buffer.flush()
+    # Nobody reads stdout from now on: what a slave prints goes to stderr instead of filling
+    # the pipe and blocking the row.
+    os.dup2(2, 1)
+    work_dir = Path(work_dir)
+    run_json = execute_row(job, work_dir)
+    write_atomic(work_dir / ".run.json", dumps(run_json))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_subprocess_main(sys.argv[1]))

@@ -1,0 +1,151 @@
+"""Published results of the two papers, as data, with what of ours each one compares to.
+
+Sources (equation, section and figure numbers are the papers' own):
+
+1. Paper 002: Yuan, Sun, Huang, Zhou, Ju, "Variable saturation soft variable structure control of
+   magnetic bearing" (永磁偏置磁轴承变饱和柔性变结构控制). Section 4.3 (linearised coefficients,
+   design values eq (34)) and section 5 (experiments, Figs. 8 and 9).
+2. Paper 000: Chen, Li, Chang, "Research on levitation stiffness of hybrid suspension system"
+   (电磁-永磁混合磁悬浮系统的悬浮刚度研究). Closed forms eqs (9), (17), (18), (22), (23); Fig. 2
+   parameters in section 1.2.
+
+Paper 002 prints numbers measured on its rig; those are :class:`Published` entries with a
+``value``. Paper 000 prints formulas, not numbers: its entries have ``value = None`` and name the
+metric (``reference_metric``) in which each run stores the closed form evaluated at that run's
+own parameters, so the comparison is always like for like.
+
+Every value is SI (the unit is in ``unit``); ``display_unit`` is how the report shows it.
+``reason`` is one line on why we expect (or found) a difference, empty where none is expected.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+#: Air gap of the paper 002 rig (Table 1), m; the fluctuations of section 5 are quoted as
+#: percentages of it (8 %, 6 %, 6 %, 2 %).
+PAPER_002_AIR_GAP = 0.5e-3
+#: Rotor speed of the fluctuation experiments of paper 002 section 5 (5000 r/min), rad/s.
+PAPER_002_SPEED = 5000.0 * 2.0 * 3.141592653589793 / 60.0
+
+
+@dataclass(frozen=True)
+class Published:
+    """One published quantity and how to find our counterpart.
+
+    Attributes
+    ----------
+    key : str
+        Short unique identifier, e.g. ``"002-liftoff-pid"``.
+    paper : str
+        ``"000"`` or ``"002"`` (file prefix in ``/work/shared/seeds``).
+    quantity : str
+        What it is, in the user's words.
+    value : float or None
+        The published number in SI (``unit``); None for closed forms evaluated per run.
+    unit : str
+        SI unit of ``value`` and of our metric.
+    display_unit : str
+        Unit the report shows (``"ms"``, ``"um"``, ``"N/m"`` ...).
+    source : str
+        Where in the paper: section, equation, figure.
+    experiment : str
+        Which kind of run it compares to: ``"liftoff"``, ``"speed"`` (constant 5000 r/min),
+        ``"stiffness"`` (Fig. 2 sweep) or ``"track"`` (sinusoidal track).
+    controller : str or None
+        ``"PID"``, ``"PD"``, ``"VSSVS"``, ``"zero-power PID"``; None if any controller.
+    metrics : tuple of str
+        Our metric names, first one present in a run's metrics.json wins.
+    reference_metric : tuple of str
+        For closed forms (``value is None``): metric names holding the formula's value for the
+        run's own parameters.
+    reason : str
+        One line on the expected difference.
+    condition : str
+        Extra requirement on a run: ``"kp at eq (22)"`` keeps only runs whose controller gain
+        is within 0.1 % of the run's ``kp_eq22`` (eq (23) holds only there).
+    derive : str
+        How ours is obtained when no single run holds it: ``"kp where stiffness_asymmetry = 0"``
+        interpolates, over runs of the same magnet (same ``kp_eq22``) at several gains, the gain
+        at which the quadratic part of the static force law vanishes (best linearity).
+    """
+
+    key: str
+    paper: str
+    quantity: str
+    value: float | None
+    unit: str
+    display_unit: str
+    source: str
+    experiment: str
+    controller: str | None
+    metrics: tuple[str, ...]
+    reference_metric: tuple[str, ...] = field(default=())
+    reason: str = ""
+    condition: str = ""
+    derive: str = ""
+
+
+_LIFTOFF_REASON = ("the paper reads 'back to equilibrium' off an oscilloscope without a band and "
+                   "does not publish its gains; we use a 10 um band and our own gains")
+_FLUCT_REASON = ("the rig's unbalance, runout and drive disturbance are not published; ours are "
+                 "scenario parameters, so only the PID/VSSVS ordering is comparable")
+
+PUBLISHED: tuple[Published, ...] = (
+    Published("002-liftoff-pid", "002", "liftoff settling time, x, PID", 0.100, "s", "ms",
+              "paper 002 section 5, Fig. 8(a)", "liftoff", "PID",
+              ("settling_time_x", "settling_time"), reason=_LIFTOFF_REASON),
+    Published("002-liftoff-vssvs", "002", "liftoff settling time, x, VSSVS", 0.050, "s", "ms",
+              "paper 002 section 5, Fig. 9(a)", "liftoff", "VSSVS",
+              ("settling_time_x", "settling_time"),
+              reason=("k1, k2 of eq (34) belong to the paper's normalised model; " + _LIFTOFF_REASON)),
+    Published("002-fluct-z-pid", "002", "one-sided fluctuation z at 5000 r/min, PID",
+              0.08 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 8(b) (8 % of gap)",
+              "speed", "PID", ("one_sided_fluctuation_z",), reason=_FLUCT_REASON),
+    Published("002-fluct-x-pid", "002", "one-sided fluctuation x at 5000 r/min, PID",
+              0.06 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 8(b) (6 % of gap)",
+              "speed", "PID", ("one_sided_fluctuation_x",), reason=_FLUCT_REASON),
+    Published("002-fluct-z-vssvs", "002", "one-sided fluctuation z at 5000 r/min, VSSVS",
+              0.06 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 9(b) (6 % of gap)",
+              "speed", "VSSVS", ("one_sided_fluctuation_z",), reason=_FLUCT_REASON),
+    Published("002-fluct-x-vssvs", "002", "one-sided fluctuation x at 5000 r/min, VSSVS",
+              0.02 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 9(b) (2 % of gap)",
+              "speed", "VSSVS", ("one_sided_fluctuation_x",), reason=_FLUCT_REASON),
+    Published("000-eq9", "000", "static levitation stiffness K", None, "N/m", "N/m",
+              "paper 000 eq (9), Fig. 2", "stiffness", None, ("stiffness_sim",),
+              ("stiffness_eq9",),
+              reason=("eq (9) is the linearisation at i = 0 with di/d(delta) = kp; the "
+                      "simulated load step sees the nonlinear force and the integral action")),
+    Published("000-eq17", "000", "control current amplitude on the sinusoidal track", None, "A",
+              "A", "paper 000 eq (17)", "track", None, ("current_amplitude_sim",),
+              ("current_amplitude_eq17",),
+              reason=("eq (16) is quasi-static (magnet acceleration = track acceleration); "
+                      "the error grows as (2 pi V/lambda)^2 approaches K/M")),
+    Published("000-eq17-linear", "000",
+              "control current amplitude, exact linear closed loop", None, "A", "A",
+              "paper 000 eqs (13), (16) without the quasi-static step "
+              "(cosim.design.hybrid.exact_linear_response)", "track", None,
+              ("current_amplitude_sim",), ("current_amplitude_linear",),
+              reason=("same loop linearised at (delta0, 0): only the nonlinearity of eq (4) at "
+                      "this track amplitude separates them")),
+    Published("000-eq18", "000", "mean control power per ohm P_av", None, "A^2", "A^2",
+              "paper 000 eq (18)", "track", None, ("power_sim",), ("power_eq18",),
+              reason="square of the eq (17) amplitude, so twice its relative error"),
+    Published("000-eq22", "000", "optimal proportional gain kp (best linearity)", None, "A/m",
+              "A/m", "paper 000 eq (22)", "stiffness", None, ("stiffness_asymmetry",),
+              ("kp_eq22",), derive="kp where stiffness_asymmetry = 0",
+              reason=("eq (20) as printed double-counts the second-order terms; its zero set, "
+                      "hence eq (22), is unchanged; ours is a linear interpolation between "
+                      "swept gains")),
+    Published("000-eq23", "000", "stiffness at the optimal gain", None, "N/m", "N/m",
+              "paper 000 eq (23)", "stiffness", None, ("stiffness_sim",), ("stiffness_eq23",),
+              condition="kp at eq (22)",
+              reason="eq (23) = eq (9) at the kp of eq (22); same linearisation as eq (9)"),
+)
+
+
+def by_key(key: str) -> Published:
+    """The entry with this ``key``; KeyError names the valid keys."""
+    for entry in PUBLISHED:
+        if entry.key == key:
+            return entry
+    raise KeyError(f"no published value {key!r}; valid: {', '.join(e.key for e in PUBLISHED)}")

@@ -1,0 +1,264 @@
+"""Scenario events: manipulators write, observers read (OSP libcosim roles; DESIGN.md section 8).
+
+Events are data::
+
+    Event(at=0.1, action=SetValue("plant.omega", 523.6))
+    Event(when="plant.contact == 0", action=Ramp("plant.omega", to="5000 r/min", duration=0.5))
+
+Timing (base grid t_k = t0 + k*h, integer ticks):
+
+- ``at=t`` fires at the first communication point t_k >= t (t rounded to the nanosecond tick),
+  before the slaves step from t_k, so the new value acts on the step [t_k, t_k+1).
+  With h = 0.1 s an event at 0.35 s fires at 0.4 s; an event at 0.3 s fires at 0.3 s.
+- ``when="..."`` is tested at every communication point from which a step follows (t0 after
+  initialisation included, the final point not) on the values known at that point; it fires
+  once, at the first point where it holds, and its action is applied there before the step.
+- A decimated slave sees a new value at its next own step (zero-order hold of its inputs).
+
+Values are SI floats or quantity strings with units (``"5000 r/min"``), converted with
+:mod:`cosim.units` to the target variable's declared unit. Targets: inputs that no connection
+drives, and tunable parameters (an FMU parameter is set with setReal during the run).
+
+Condition language (no ``eval``): comparisons ``operand OP operand`` with OP one of
+``< <= > >= == !=``, where an operand is ``slave.variable``, ``abs(slave.variable)`` or a number
+optionally followed by a unit (``0.1 mm``); combined with ``and``, ``or``, ``not`` and parentheses
+(``and`` binds tighter than ``or``; at most 50 levels of parentheses and ``not``).
+"""
+from __future__ import annotations
+
+import operator
+import re
+from dataclasses import dataclass
+
+from cosim.errors import ConfigurationError
+from cosim.units import UnitError, parse_quantity, parse_unit
+
+
+@dataclass(frozen=True)
+class SetValue:
+    """Set ``target`` (``"slave.variable"``) to ``value`` (SI float or quantity string)."""
+
+    target: str
+    value: float | str
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """Ramp ``target`` linearly from its value when the event fires to ``to`` over ``duration``.
+
+    Parameters
+    ----------
+    target : str
+        ``"slave.variable"``, an unconnected input or a tunable parameter.
+    to : float or str
+        Final value (SI, or a quantity string such as ``"5000 r/min"``).
+    duration : float or str
+        Ramp time (s), > 0; the value is updated at every base communication point and reaches
+        ``to`` exactly at ``t_fire + duration`` (rounded to the base grid).
+    """
+
+    target: str
+    to: float | str
+    duration: float | str
+
+
+@dataclass(frozen=True)
+class Event:
+    """A scenario event: exactly one of ``at`` (time, s) or ``when`` (condition string), and an
+    ``action`` (:class:`SetValue` or :class:`Ramp`). ``name`` labels it in ``Result.events``."""
+
+    action: SetValue | Ramp
+    at: float | str | None = None
+    when: str | None = None
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class FiredEvent:
+    """An event that fired: the event, the communication point (s) and the tick it fired at."""
+
+    event: Event
+    time: float
+    tick: int
+
+
+_TOKEN = re.compile(r"""\s*(?:
+    (?P<num>[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
+  | (?P<op><=|>=|==|!=|<|>)
+  | (?P<par>[()])
+  | (?P<word>[^\W\d][\w.]*(?:[/^][\w^-]*)*)
+  )""", re.VERBOSE)
+_OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge,
+        "==": operator.eq, "!=": operator.ne}
+_MAX_CONDITION = 1000
+_MAX_NESTING = 50
+
+
+def _tokens(text: str) -> list[tuple[str, str]]:
+    out, pos = [], 0
+    text = text.rstrip()
+    while pos < len(text):
+        match = _TOKEN.match(text, pos)
+        if not match or match.end() == pos:
+            raise ConfigurationError(f"condition {text!r}: cannot read {text[pos:pos + 20]!r} "
+                                     f"(column {pos + 1})")
+        kind = match.lastgroup
+        out.append((kind, match.group(kind)))
+        pos = match.end()
+    return out
+
+
+class Condition:
+    """A parsed condition. ``variables`` lists the ``slave.variable`` names it reads;
+    ``bind(lookup)`` returns a zero-argument function giving its truth value, where
+    ``lookup(name) -> (array, index, scale, unit)`` says where the current raw value of ``name``
+    lives and how to make it SI (``si = scale * array[index]``)."""
+
+    def __init__(self, text: str):
+        if not isinstance(text, str) or not text.strip():
+            raise ConfigurationError(f"condition {text!r} is empty")
+        if len(text) > _MAX_CONDITION:
+            raise ConfigurationError(f"condition is longer than {_MAX_CONDITION} characters")
+        self.text = text
+        self._toks = _tokens(text)
+        depth = deepest = 0
+        for kind, value in self._toks:
+            if value in ("(", "not"):
+                depth += 1
+                deepest = max(deepest, depth)
+            elif value == ")":
+                depth -= 1
+        if deepest > _MAX_NESTING:
+            raise ConfigurationError(f"condition nests deeper than {_MAX_NESTING} levels")
+        self._pos = 0
+        self.tree = self._or()
+        if self._pos != len(self._toks):
+            raise ConfigurationError(f"condition {text!r}: unexpected "
+                                     f"{self._toks[self._pos][1]!r}")
+        self.variables = sorted(set(_names(self.tree)))
+        if not self.variables:
+            raise ConfigurationError(f"condition {text!r} reads no variable")
+
+    # Recursive descent: or -> and ('or' and)*, and -> not ('and' not)*, not -> 'not' not | atom
+    def _peek(self):
+        return self._toks[self._pos] if self._pos < len(self._toks) else (None, None)
+
+    def _take(self, kind=None, value=None):
+        tok = self._peek()
+        if tok[0] is None or (kind and tok[0] != kind) or (value and tok[1] != value):
+            want = value or kind or "more"
+            got = "the end" if tok[0] is None else repr(tok[1])
+            raise ConfigurationError(f"condition {self.text!r}: expected {want}, got {got}")
+        self._pos += 1
+        return tok
+
+    def _or(self):
+        node = self._and()
+        while self._peek() == ("word", "or"):
+            self._take()
+            node = ("or", node, self._and())
+        return node
+
+    def _and(self):
+        node = self._not()
+        while self._peek() == ("word", "and"):
+            self._take()
+            node = ("and", node, self._not())
+        return node
+
+    def _not(self):
+        if self._peek() == ("word", "not"):
+            self._take()
+            return ("not", self._not())
+        if self._peek() == ("par", "("):
+            self._take()
+            node = self._or()
+            self._take("par", ")")
+            return node
+        left = self._operand()
+        op = self._take("op")[1]
+        right = self._operand()
+        return ("cmp", op, left, right)
+
+    def _operand(self):
+        kind, value = self._take()
+        if kind == "num":
+            nxt = self._peek()
+            if nxt[0] == "word" and "." not in nxt[1] and nxt[1] not in ("and", "or", "not"):
+                value = f"{value} {self._take()[1]}"
+            try:
+                si, unit = parse_quantity(value)
+            except UnitError as exc:
+                raise ConfigurationError(f"condition {self.text!r}: {exc}") from None
+            return ("num", si, unit.dims if " " in value else None)
+        if kind == "word" and value == "abs":
+            self._take("par", "(")
+            inner = self._operand()
+            self._take("par", ")")
+            return ("abs", inner)
+        if kind == "word" and "." in value and value not in ("and", "or", "not"):
+            return ("var", value)
+        raise ConfigurationError(f"condition {self.text!r}: expected 'slave.variable', "
+                                 f"abs(...) or a number, got {value!r}")
+
+    def bind(self, lookup):
+        """Compile to a closure over the current values (see class docstring)."""
+        return _compile(self.tree, lookup)
+
+
+def _names(node):
+    if node[0] == "var":
+        yield node[1]
+    elif node[0] in ("and", "or"):
+        yield from _names(node[1])
+        yield from _names(node[2])
+    elif node[0] in ("not", "abs"):
+        yield from _names(node[1])
+    elif node[0] == "cmp":
+        yield from _names(node[2])
+        yield from _names(node[3])
+
+
+def _compile(node, lookup):
+    kind = node[0]
+    if kind == "num":
+        value = node[1]
+        return lambda: value
+    if kind == "var":
+        array, i, scale, _ = lookup(node[1])
+        if scale == 1.0:
+            return lambda: array[i]
+        return lambda: scale * array[i]
+    if kind == "abs":
+        inner = _compile(node[1], lookup)
+        return lambda: abs(inner())
+    if kind == "not":
+        inner = _compile(node[1], lookup)
+        return lambda: not inner()
+    if kind == "and":
+        a, b = _compile(node[1], lookup), _compile(node[2], lookup)
+        return lambda: a() and b()
+    if kind == "or":
+        a, b = _compile(node[1], lookup), _compile(node[2], lookup)
+        return lambda: a() or b()
+    op = _OPS[node[1]]
+    left, right = node[2], node[3]
+    # The common case "slave.var OP number": one array read and one comparison.
+    for var, num in ((left, right), (right, left)):
+        if var[0] == "var" and num[0] == "num" and num[2] is not None:
+            unit = lookup(var[1])[3]
+            try:
+                dims = parse_unit(unit).dims
+            except UnitError:
+                continue
+            if dims != num[2]:
+                raise ConfigurationError(
+                    f"condition compares {var[1]!r} ({unit or 'dimensionless'}) with a value "
+                    "of another dimension")
+    if left[0] == "var" and right[0] == "num":
+        array, i, scale, _ = lookup(left[1])
+        threshold = right[1] / scale
+        if scale > 0:
+            return lambda: bool(op(array[i], threshold))
+    a, b = _compile(left, lookup), _compile(right, lookup)
+    return lambda: bool(op(a(), b()))

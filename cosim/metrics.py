@@ -1,0 +1,463 @@
+"""Metrics of a recorded run, each defined once, with its definition in its docstring.
+
+A scenario's ``[metrics]`` table names the metrics to compute and their options::
+
+    [metrics.settling_time]
+    variables = ["plant.x", "plant.y", "plant.z"]
+    band = "10 um"
+
+    [metrics.one_sided_fluctuation]
+    variables = ["plant.x", "plant.z"]
+    window = ["0.9 s", "1.2 s"]
+
+A per-variable metric gives one value per variable, named ``<metric>_<variable>`` with the
+variable's name inside its slave (``settling_time_x``, ``max_current_i_x``); a metric of a pair of
+variables (``orbit_radius``), or of the plant's contact flag ``contact`` (``liftoff_time``), gives
+one value named after the metric. Values are SI floats, or
+``None`` (JSON ``null``) when the metric is undefined for the run (e.g. never settled).
+
+Conventions shared by all metrics:
+
+- ``window = [t0, t1]`` (s) restricts a metric to the recorded samples with t0 <= t <= t1
+  (default: the whole run); times returned by a metric are measured from the window start t0.
+- Time integrals over a condition (contact time, time at the current limit) count each sample
+  interval [t_k, t_k+1) in which the condition holds at t_k.
+- Means over a window are time-weighted (trapezoidal rule), so they equal the paper's
+  ``(1/T) int ... dt`` (eq 18 of paper 000) for a uniform or non-uniform recording.
+
+``METRICS`` maps every metric name (and every per-variable name such as ``settling_time_x``) to
+``MetricInfo(unit, description)``; other modules register closed-form comparisons with
+``register(name, unit, description)``.
+"""
+from __future__ import annotations
+
+import importlib
+import inspect
+import math
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+
+from cosim.errors import ConfigurationError
+from cosim.names import unknown
+
+
+class MetricInfo(NamedTuple):
+    """Unit (SI, ``""`` for dimensionless) and one-line definition of a metric."""
+
+    unit: str
+    description: str
+
+
+#: Name of the plant output that flags auxiliary-bearing contact (DESIGN.md section 5).
+CONTACT_FLAG = "contact"
+
+#: Unit marker of an option whose unit is that of the metric's variable (e.g. a settling band).
+SAME_AS_VARIABLE = "<variable>"
+
+
+@dataclass(frozen=True)
+class MetricDefinition:
+    """A metric computed from recorded columns.
+
+    ``arity`` is the number of variables one value is computed from: 1 for per-variable metrics
+    (one value per listed variable), 2 for a pair (``orbit_radius``), 0 for a run metric (see
+    :func:`metric`). ``options`` maps each
+    keyword option of ``func`` to ``(default, unit)``; ``unit`` is the unit of the value, or
+    ``SAME_AS_VARIABLE``.
+    """
+
+    name: str
+    unit: str
+    description: str
+    func: Callable
+    arity: int = 1
+    options: dict = field(default_factory=dict)
+
+
+class _Registry(Mapping):
+    """``name -> MetricInfo``. Looks up per-variable names (``settling_time_x``) through the
+    metric they come from, so the report can describe every column of ``metrics.json``."""
+
+    def __init__(self):
+        self._info: dict[str, MetricInfo] = {}
+
+    def add(self, name: str, unit: str, description: str) -> None:
+        if name in self._info:
+            raise ValueError(f"metric {name!r} is registered twice")
+        self._info[name] = MetricInfo(unit, description)
+
+    def __getitem__(self, name: str) -> MetricInfo:
+        if name in self._info:
+            return self._info[name]
+        # Longest registered prefix wins: "max_current_i_x" -> "max_current".
+        for base in sorted(self._info, key=len, reverse=True):
+            if name.startswith(base + "_"):
+                unit, text = self._info[base]
+                return MetricInfo(unit, f"{text} ({name[len(base) + 1:]})")
+        raise KeyError(name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._info)
+
+    def __len__(self) -> int:
+        return len(self._info)
+
+
+METRICS = _Registry()
+DEFINITIONS: dict[str, MetricDefinition] = {}
+
+
+def register(name: str, unit: str, description: str) -> None:
+    """Register a metric computed elsewhere (e.g. a closed-form comparison such as
+    ``stiffness_eq9``) so that reports can show its unit and definition."""
+    METRICS.add(name, unit, description)
+
+
+def metric(unit: str, arity: int = 1, **option_units: str):
+    """Register ``func`` as a metric named after it; its description is the first paragraph of
+    its docstring. Keyword-only arguments of ``func`` are its options (``option_units`` gives
+    their units, for unit strings in scenario files).
+
+    ``arity`` 1 or 2: ``func(t, *columns, **options) -> float | None`` on the window's samples
+    (t in s). ``arity`` 0: a run metric ``func(df, scenario, **options) -> float | dict | None``
+    with the whole result and the resolved scenario (for closed forms evaluated at the run's
+    parameters); a dict maps value names (each ``register``-ed) to values. A scenario uses a
+    metric defined outside this module with ``function = "package.module:name"`` in its table.
+    """
+
+    def wrap(func):
+        sig = inspect.signature(func)
+        options = {k: (p.default, option_units.get(k, ""))
+                   for k, p in sig.parameters.items() if p.kind is p.KEYWORD_ONLY}
+        if arity:
+            options["window"] = (None, "s")
+        description = inspect.getdoc(func).split("\n\n")[0].replace("\n", " ")
+        DEFINITIONS[func.__name__] = MetricDefinition(func.__name__, unit, description, func,
+                                                      arity, options)
+        # Registered as metres: every such metric in our scenarios is taken of a position or a
+        # gap; ``metric_unit`` gives the exact unit from the recorded column's unit.
+        METRICS.add(func.__name__, "m" if unit == SAME_AS_VARIABLE else unit, description)
+        return func
+
+    return wrap
+
+
+# --- helpers -------------------------------------------------------------------------------
+
+def _time_mean(t: np.ndarray, v: np.ndarray) -> float:
+    """Time-weighted mean of ``v`` over ``t`` (trapezoidal rule); the sample for one sample."""
+    if len(t) < 2 or t[-1] == t[0]:
+        return float(np.mean(v))
+    return float(np.trapezoid(v, t) / (t[-1] - t[0]))
+
+
+def _duration_where(t: np.ndarray, cond: np.ndarray) -> float:
+    """Total length of the sample intervals [t_k, t_k+1) in which ``cond`` holds at t_k."""
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(np.diff(t)[cond[:-1]]))
+
+
+def _target(x: np.ndarray, target) -> float:
+    return float(x[-1]) if target == "final" else float(target)
+
+
+# --- transient metrics ---------------------------------------------------------------------
+
+@metric("s", band=SAME_AS_VARIABLE, target=SAME_AS_VARIABLE)
+def settling_time(t, x, *, band=10e-6, target=0.0):
+    """Time from the window start until |x - target| enters the band for good.
+
+    The first time t_s after which |x(t) - target| <= band for every later sample; the crossing
+    between the last sample outside and the first inside is located by linear interpolation.
+    Default band 10 um, target 0 (the bearing centre); ``target = "final"`` uses the last value.
+    ``None`` if the last sample is outside the band (not settled in the run); 0 if never outside.
+    The paper's liftoff "100 ms / 50 ms 后回到平衡位置" (paper 002 section 5) is this time for
+    x with the 10 um band (5 % of the 0.2 mm start offset).
+    """
+    target = _target(x, target)
+    err = np.abs(x - target)
+    outside = err > band
+    if outside[-1]:
+        return None
+    if not outside.any():
+        return 0.0
+    k = int(np.flatnonzero(outside)[-1])
+    e0, e1 = err[k], err[k + 1]
+    frac = (e0 - band) / (e0 - e1) if e0 != e1 else 1.0
+    return float(t[k] + frac * (t[k + 1] - t[k]) - t[0])
+
+
+@metric(SAME_AS_VARIABLE, target=SAME_AS_VARIABLE)
+def overshoot(t, x, *, target=0.0):
+    """Largest excursion past the target, on the side opposite the starting point.
+
+    With d0 = x(t0) - target: max(0, max(-sign(d0) (x - target))) in the variable's unit (m for
+    positions). For a variable starting at the target (d0 = 0) it is the largest |x - target|.
+    """
+    target = _target(x, target)
+    d0 = x[0] - target
+    if d0 == 0:
+        return float(np.max(np.abs(x - target)))
+    return float(max(0.0, np.max(-np.sign(d0) * (x - target))))
+
+
+# --- contact metrics -----------------------------------------------------------------------
+
+@metric("s", threshold=SAME_AS_VARIABLE)
+def liftoff_time(t, c, *, threshold=0.0):
+    """Time from the window start until the contact ends for the last time.
+
+    Contact means |c| > threshold (c: the plant's contact flag, or a contact force). After the
+    liftoff time the rotor never touches the auxiliary bearing again in the run. ``None`` if the
+    last sample is in contact; 0 if never in contact. This is when the rotor *leaves* the bearing,
+    not when it is back at the centre (that is ``settling_time``).
+    """
+    touching = np.abs(c) > threshold
+    if touching[-1]:
+        return None
+    if not touching.any():
+        return 0.0
+    return float(t[int(np.flatnonzero(touching)[-1]) + 1] - t[0])
+
+
+@metric("s", threshold=SAME_AS_VARIABLE)
+def contact_time(t, c, *, threshold=0.0):
+    """Total time in contact with the auxiliary bearing (|c| > threshold), in s."""
+    return _duration_where(t, np.abs(c) > threshold)
+
+
+@metric("", threshold=SAME_AS_VARIABLE, start_window="s")
+def impacts(t, c, *, threshold=0.0, start_window=1e-3):
+    """Number of contact onsets (out of contact -> |c| > threshold), not counting the start.
+
+    A contact that begins within ``start_window`` (default 1 ms) of the window start is the
+    rotor resting on the bearing, not an impact: placed exactly at the clearance, a penalty
+    contact reads 0 until the magnets press the rotor in, one sample later.
+    """
+    touching = np.abs(c) > threshold
+    onsets = np.flatnonzero(touching[1:] & ~touching[:-1]) + 1
+    return float(np.count_nonzero(t[onsets] - t[0] > start_window))
+
+
+@metric("m", clearance="m")
+def far_side_margin(t, x, *, clearance=0.2e-3):
+    """Smallest distance left to the auxiliary bearing on the side opposite the start, in m.
+
+    clearance + min(sign(x(t0)) x) over the window: negative means the rotor reached (and
+    penetrated) the far side. For an axis starting at 0 both sides count: clearance - max |x|.
+    Evaluated on one axis; for the circular radial bearing it is exact while the other radial
+    coordinate is small (liftoff along x with y near 0).
+    """
+    s = np.sign(x[0])
+    reach = np.max(np.abs(x)) if s == 0 else -np.min(s * x)
+    return float(clearance - reach)
+
+
+@metric("", clearance="m")
+def far_side_contact(t, x, *, clearance=0.2e-3):
+    """1 if the rotor touched the auxiliary bearing on the far side (far_side_margin <= 0), else 0."""
+    return float(far_side_margin(t, x, clearance=clearance) <= 0.0)
+
+
+# --- steady-state metrics ------------------------------------------------------------------
+
+@metric(SAME_AS_VARIABLE)
+def one_sided_fluctuation(t, x):
+    """Largest deviation from the mean in the window, max |x - mean(x)| (the papers' 单边位移波动).
+
+    Paper 002 section 5 gives it as a percentage of the 0.5 mm air gap (8 % = 40 um), i.e. the
+    excursion to one side of the steady position; for a sinusoidal orbit it equals half the
+    peak-to-peak value. The mean is time-weighted; a steady offset is ``steady_offset``.
+    """
+    return float(np.max(np.abs(x - _time_mean(t, x))))
+
+
+@metric(SAME_AS_VARIABLE)
+def peak_to_peak(t, x):
+    """max(x) - min(x) in the window."""
+    return float(np.max(x) - np.min(x))
+
+
+@metric(SAME_AS_VARIABLE, target=SAME_AS_VARIABLE)
+def steady_offset(t, x, *, target=0.0):
+    """Time-weighted mean of x - target in the window (the static error)."""
+    return _time_mean(t, x) - float(target)
+
+
+@metric("m", arity=2)
+def orbit_radius(t, x, y):
+    """Largest distance of the (x, y) orbit from its mean centre in the window.
+
+    max sqrt((x - mean x)^2 + (y - mean y)^2), means time-weighted.
+    """
+    return float(np.max(np.hypot(x - _time_mean(t, x), y - _time_mean(t, y))))
+
+
+# --- current and control metrics -----------------------------------------------------------
+
+@metric("A")
+def max_current(t, i):
+    """Largest |i| in the window, in A (applied to a controller output it is max |u|)."""
+    return float(np.max(np.abs(i)))
+
+
+@metric("A")
+def rms_current(t, i):
+    """Root mean square current sqrt(mean(i^2)) in the window (time-weighted), in A."""
+    return math.sqrt(_time_mean(t, i * i))
+
+
+@metric("A^2")
+def control_power(t, i):
+    """Control power per ohm P_av = mean(i^2) in the window (time-weighted), in A^2.
+
+    Implements eq (18) of paper 000, P_av = (V/lambda) int_0^{lambda/V} (delta i)^2 dt, when
+    the window spans whole track periods and i is the control current deviation.
+    """
+    return _time_mean(t, i * i)
+
+
+@metric("s", limit="A")
+def time_at_current_limit(t, i, *, limit=4.0, tolerance=0.01):
+    """Time with |i| >= (1 - tolerance) limit, in s (amplifier saturated; default 4 A, 1 %).
+
+    The relative tolerance allows for a first-order current loop that approaches a clipped
+    command asymptotically.
+    """
+    return _duration_where(t, np.abs(i) >= (1.0 - tolerance) * limit)
+
+
+# --- evaluation ----------------------------------------------------------------------------
+
+def value_name(metric_name: str, variables: tuple[str, ...]) -> str:
+    """Name of one metric value: ``<metric>_<variable>`` for per-variable metrics, except for
+    the plant's contact flag (``contact``), the natural subject of contact metrics:
+    ``liftoff_time``, not ``liftoff_time_contact``."""
+    if DEFINITIONS[metric_name].arity == 1:
+        short = variables[0].split(".", 1)[-1]
+        return metric_name if short == CONTACT_FLAG else f"{metric_name}_{short}"
+    return metric_name
+
+
+def groups(metric_name: str, variables: list[str]) -> list[tuple[str, ...]]:
+    """Split the ``variables`` of a metric into the tuples one value is computed from."""
+    arity = DEFINITIONS[metric_name].arity
+    if arity == 0:
+        return []
+    if arity == 1:
+        return [(v,) for v in variables]
+    if len(variables) != arity:
+        raise ConfigurationError(f"metric {metric_name!r} takes exactly {arity} variables, "
+                                 f"got {list(variables)!r}")
+    return [tuple(variables)]
+
+
+def load_definition(name: str, function: str | None = None) -> MetricDefinition:
+    """The definition of metric ``name``; ``function = "package.module:name"`` imports the
+    module that defines (and registers) it first."""
+    if function is not None:
+        module, sep, attr = str(function).partition(":")
+        if not sep or not module or not attr:
+            raise ConfigurationError(f"metric {name!r}: function must be 'package.module:name', "
+                                     f"got {function!r}")
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise ConfigurationError(f"metric {name!r}: cannot import {module!r}: {exc}") from exc
+        if attr not in DEFINITIONS:
+            raise ConfigurationError(f"metric {name!r}: {function!r} is not a metric registered "
+                                     "with cosim.metrics.metric")
+        if attr != name:
+            raise ConfigurationError(f"metric table {name!r} names function {function!r}; "
+                                     f"the table must be called {attr!r}")
+    if name not in DEFINITIONS:
+        raise ConfigurationError(unknown("metric", name, "cosim.metrics", DEFINITIONS))
+    return DEFINITIONS[name]
+
+
+def compute_metrics(df: pd.DataFrame, spec: Mapping[str, Mapping],
+                    scenario: Mapping | None = None) -> dict[str, float | None]:
+    """Evaluate the metrics of a scenario's resolved ``[metrics]`` table on a result.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Recorded result: column ``time`` (s) and ``slave.variable`` columns (SI).
+    spec : mapping
+        ``{metric: {"variables": [...], "window": [t0, t1] or None, option: SI value}}``,
+        optionally ``"function": "module:name"`` for a metric defined elsewhere; a list of
+        such dicts computes the metric once per entry (e.g. a clearance per axis).
+    scenario : mapping, optional
+        The resolved scenario, passed to run metrics (arity 0).
+
+    Returns
+    -------
+    dict
+        ``{value name: float or None}``; ``None`` where a metric is undefined (never settled,
+        empty window, NaN in the data).
+    """
+    out: dict[str, float | None] = {}
+    time = df["time"].to_numpy(dtype=float)
+    entries = [(name, o) for name, entry in spec.items()
+               for o in (entry if isinstance(entry, list) else [entry])]
+    for name, opts in entries:
+        opts = dict(opts)
+        definition = load_definition(name, opts.pop("function", None))
+        variables = list(opts.pop("variables", []))
+        window = opts.get("window") if definition.arity else None
+        if definition.arity:
+            opts.pop("window", None)
+        bad = set(opts) - set(definition.options)
+        if bad:
+            raise ConfigurationError(unknown("option", sorted(bad)[0], f"metric {name!r}",
+                                             definition.options))
+        if definition.arity == 0:
+            value = definition.func(df, scenario or {}, **opts)
+            values = value if isinstance(value, Mapping) else {name: value}
+            out.update({k: _finite_or_none(v) for k, v in values.items()})
+            continue
+        mask = np.ones(len(time), dtype=bool)
+        if window is not None:
+            mask = (time >= window[0]) & (time <= window[1])
+        t = time[mask]
+        for group in groups(name, variables):
+            missing = [v for v in group if v not in df.columns]
+            if missing:
+                raise ConfigurationError(
+                    unknown("recorded column", missing[0], f"metric {name!r}", df.columns))
+            columns = [df[v].to_numpy(dtype=float)[mask] for v in group]
+            key = value_name(name, group)
+            if len(t) == 0 or any(not np.all(np.isfinite(c)) for c in columns):
+                out[key] = None
+                continue
+            out[key] = _finite_or_none(definition.func(t, *columns, **opts))
+    return out
+
+
+def _finite_or_none(value) -> float | None:
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def metric_unit(name: str, units: Mapping[str, str] | None = None) -> str:
+    """SI unit of a metric value name such as ``overshoot_x``; metrics measured in the unit of
+    their variable take it from ``units`` (the result's ``df.attrs["units"]``) when given."""
+    for base in sorted(DEFINITIONS, key=len, reverse=True):
+        if name == base or name.startswith(base + "_"):
+            d = DEFINITIONS[base]
+            if d.unit != SAME_AS_VARIABLE:
+                return d.unit
+            if units:
+                suffix = name[len(base) + 1:]
+                for col, u in units.items():
+                    if col.split(".", 1)[-1] == suffix:
+                        return u
+            return ""
+    return METRICS[name].unit

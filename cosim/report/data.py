@@ -1,0 +1,379 @@
+"""Reading run and batch folders (the results format of ``.notes/COMMON.md``) for the report.
+
+Nothing here trusts the folder: a missing or malformed file becomes a visible note on the page
+(``RunData.problems``), never an exception, so one broken run cannot hide the others.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+def read_json(path: Path) -> tuple[dict | None, str | None]:
+    """``(data, None)`` or ``(None, problem)`` for a JSON object file."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None, f"{path.name} missing"
+    except (OSError, ValueError) as exc:
+        return None, f"{path.name} unreadable: {exc}"
+    if not isinstance(data, dict):
+        return None, f"{path.name}: expected a JSON object, got {type(data).__name__}"
+    return data, None
+
+
+def read_timeseries(path: Path, columns: list[str] | None = None) -> pd.DataFrame:
+    """The parquet time series with ``df.attrs["units"]`` from the ``cosim.units`` metadata."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path, columns=columns)
+    meta = table.schema.metadata or {}
+    units = {}
+    if b"cosim.units" in meta:
+        try:
+            units = json.loads(meta[b"cosim.units"].decode("utf-8"))
+        except ValueError:
+            units = {}
+    df = table.to_pandas()
+    df.attrs["units"] = {str(k): str(v) for k, v in units.items()} if isinstance(units, dict) else {}
+    return df
+
+
+def _walk(obj, path=()):
+    """Yield ``(path, key, value)`` for every mapping entry in nested dicts/lists."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield path, str(k), v
+            yield from _walk(v, path + (str(k),))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            yield from _walk(v, path + (str(i),))
+
+
+def _number(value) -> float | None:
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, (int, float)) and math.isfinite(value):
+        return float(value)
+    return None
+
+
+@dataclass
+class RunData:
+    """One run folder: run.json, metrics.json and (lazily) the time series.
+
+    Attributes
+    ----------
+    run_id : str
+        From run.json, else the summary row, else the folder name.
+    folder : Path or None
+        The run folder; None when the summary lists a row that has no folder.
+    run : dict
+        Contents of run.json (empty if missing).
+    metrics : dict
+        Contents of metrics.json, ``{name: float or None}``.
+    summary : dict
+        The summary.csv row (batch only).
+    problems : list of str
+        What could not be read, shown on the page.
+    """
+
+    run_id: str
+    folder: Path | None
+    run: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+    summary: dict = field(default_factory=dict)
+    problems: list = field(default_factory=list)
+
+    @classmethod
+    def load(cls, folder: Path | None, summary: dict | None = None) -> "RunData":
+        summary = summary or {}
+        run, metrics, problems = {}, {}, []
+        if folder is not None and folder.is_dir():
+            run_json, p = read_json(folder / "run.json")
+            run = run_json or {}
+            if p:
+                problems.append(p)
+            m, p = read_json(folder / "metrics.json")
+            if m is not None:
+                metrics = {str(k): _number(v) for k, v in m.items()}
+            elif run.get("status", "ok") == "ok" and p:
+                problems.append(p)
+        else:
+            folder = None
+        run_id = str(run.get("run_id") or summary.get("run_id")
+                     or (folder.name if folder else "?"))
+        if not metrics and summary:
+            metrics = {k: _number(_to_float(v)) for k, v in summary.items()
+                       if k not in ("run_id", "status", "error", "duration", "row_hash")}
+            metrics = {k: v for k, v in metrics.items() if v is not None}
+        return cls(run_id, folder, run, metrics, summary, problems)
+
+    @property
+    def status(self) -> str:
+        return str(self.run.get("status") or self.summary.get("status") or "unknown")
+
+    @property
+    def error(self) -> str:
+        err = self.run.get("error") or self.summary.get("error") or ""
+        return "" if (isinstance(err, float) and math.isnan(err)) else str(err)
+
+    @property
+    def scenario(self) -> dict:
+        sc = self.run.get("scenario")
+        return sc if isinstance(sc, dict) else {}
+
+    @property
+    def scenario_name(self) -> str:
+        """The scenario's own name, else the stem of its path, else ''."""
+        name = self.scenario.get("name")
+        if isinstance(name, str) and name:
+            return name
+        path = self.run.get("scenario_path")
+        return Path(str(path)).stem if path else ""
+
+    @property
+    def description(self) -> str:
+        d = self.scenario.get("description")
+        return d if isinstance(d, str) else ""
+
+    @property
+    def timeseries_path(self) -> Path | None:
+        if self.folder is None:
+            return None
+        p = self.folder / "timeseries.parquet"
+        return p if p.is_file() else None
+
+    @cached_property
+    def timeseries(self) -> pd.DataFrame | None:
+        """The whole time series, or None (the reason goes to ``problems``)."""
+        path = self.timeseries_path
+        if path is None:
+            return None
+        try:
+            return read_timeseries(path)
+        except Exception as exc:  # a corrupt parquet file must not stop the report
+            self.problems.append(f"timeseries.parquet unreadable: {exc}")
+            return None
+
+    def columns(self) -> list[str]:
+        """Column names of the time series without reading its data."""
+        path = self.timeseries_path
+        if path is None:
+            return []
+        try:
+            import pyarrow.parquet as pq
+            return list(pq.read_schema(path).names)
+        except Exception:
+            return []
+
+    def param(self, *names: str, slave: str | None = "plant") -> float | None:
+        """A numeric scenario parameter by name: the overrides first, then the resolved scenario.
+
+        ``names`` are alternatives (``"Sm", "S_m"``). Looks in ``overrides`` (dotted keys such
+        as ``plant.dm``), then under ``slaves.<slave>``, then anywhere in the scenario, so it
+        works whatever nesting the scenario uses for parameters.
+        """
+        wanted = set(names)
+        for key, value in (self.run.get("overrides") or {}).items():
+            parts = str(key).split(".")
+            if parts[-1] in wanted and (slave is None or slave in parts or len(parts) == 1):
+                v = _number(_to_float(value))
+                if v is not None:
+                    return v
+        slaves = self.scenario.get("slaves")
+        scopes = []
+        if slave is not None and isinstance(slaves, dict) and isinstance(slaves.get(slave), dict):
+            scopes.append(slaves[slave])
+        if slave is None:
+            scopes.append(self.scenario)
+        for scope in scopes:
+            for _, key, value in _walk(scope):
+                if key in wanted and _number(value) is not None:
+                    return _number(value)
+        return None
+
+    def default(self, name: str, slave: str = "plant") -> float | None:
+        """The default of a parameter the scenario left unset: the start value in the run's
+        FMU (run.json ``fmus``), or the ``Param`` default of a built-in ``cosim.*`` Python
+        slave. Nothing else is imported: a run folder is untrusted input."""
+        info = (self.run.get("fmus") or {}).get(slave) if isinstance(self.run.get("fmus"),
+                                                                     dict) else None
+        if isinstance(info, dict) and info.get("path"):
+            value = _fmu_start_values(str(info["path"])).get(name)
+            if value is not None:
+                return value
+        spec = ((self.scenario.get("slaves") or {}).get(slave) or {}) if isinstance(
+            self.scenario.get("slaves"), dict) else {}
+        target = spec.get("python") if isinstance(spec, dict) else None
+        if isinstance(target, str) and target.startswith("cosim.") and ":" in target:
+            import importlib
+            module, _, cls_name = target.partition(":")
+            try:
+                cls = getattr(importlib.import_module(module), cls_name)
+            except Exception:
+                return None
+            for param in getattr(cls, "parameters", ()) or ():
+                if getattr(param, "name", None) == name:
+                    return _number(getattr(param, "default", None))
+        return None
+
+    def controller_label(self) -> str:
+        """``PID``, ``PD``, ``VSSVS``, ``zero-power PID`` or '' from the scenario, not the run_id.
+
+        The scenario name and path are the user's words for the experiment
+        (``amb_liftoff_vssvs``); the controller slave's class is the fallback.
+        """
+        texts = [self.scenario_name, str(self.run.get("scenario_path") or "")]
+        ctrl = (self.scenario.get("slaves") or {}).get("controller") if isinstance(
+            self.scenario.get("slaves"), dict) else None
+        if isinstance(ctrl, dict):
+            texts.append(str(ctrl.get("python") or ctrl.get("fmu") or ""))
+        for text in texts:
+            label = _controller_from_text(text)
+            if label:
+                return label
+        return ""
+
+    def max_speed(self) -> float | None:
+        """Largest rotor speed of the run (rad/s): from the recorded ``*.omega`` or rotor angle
+        ``*.theta`` column, else from the scenario's events that set or ramp ``*.omega``."""
+        path = self.timeseries_path
+        names = self.columns()
+        cols = [c for c in names if c.split(".")[-1] in ("omega", "theta")]
+        if path is not None and cols:
+            try:
+                omega = speed_series(read_timeseries(path, columns=["time"] + cols))
+            except Exception:
+                omega = None
+            if omega is not None and omega[1].size:
+                return float(np.nanmax(np.abs(omega[1])))
+        speeds = []
+        for event in self.scenario.get("events") or []:
+            for _, key, value in _walk(event):
+                if key == "target" and str(value).split(".")[-1] == "omega":
+                    speeds += [abs(_number(v)) for _, k, v in _walk(event)
+                               if k in ("to", "value", "set") and _number(v) is not None]
+        return max(speeds) if speeds else None
+
+    def experiment(self) -> str:
+        """``liftoff``, ``speed``, ``stiffness``, ``track`` or '' (what kind of run this is)."""
+        name = self.scenario_name.lower()
+        if "liftoff" in name or "lift_off" in name:
+            return "liftoff"
+        if "stiffness_sim" in self.metrics or "fig2" in name or "stiffness" in name:
+            return "stiffness"
+        if "current_amplitude_sim" in self.metrics or "track" in name:
+            return "track"
+        speed = self.max_speed()
+        if speed is not None and speed > 0.0:
+            return "speed"
+        return ""
+
+
+_FMU_STARTS: dict[str, dict] = {}
+
+
+def _fmu_start_values(path: str) -> dict:
+    """``{variable: start}`` of the real-valued variables of an FMU (cached per path)."""
+    if path not in _FMU_STARTS:
+        starts = {}
+        try:
+            from fmpy import read_model_description
+            for v in read_model_description(path).modelVariables:
+                try:
+                    starts[v.name] = float(v.start) if v.start is not None else None
+                except (TypeError, ValueError):
+                    pass
+        except Exception:  # a missing or odd FMU only costs the defaults
+            pass
+        _FMU_STARTS[path] = starts
+    return _FMU_STARTS[path]
+
+
+def speed_series(df: pd.DataFrame) -> tuple[str, np.ndarray] | None:
+    """``(source column, omega in rad/s per sample)`` from a recorded ``*.omega`` column, or the
+    time derivative of the (unwrapped) rotor angle ``*.theta``; None if neither is recorded."""
+    omega = next((c for c in df.columns if c.split(".")[-1] == "omega"), None)
+    if omega is not None:
+        return omega, df[omega].to_numpy(dtype=float)
+    theta = next((c for c in df.columns if c.split(".")[-1] == "theta"), None)
+    if theta is None or "time" not in df.columns or len(df) < 2:
+        return None
+    t = df["time"].to_numpy(dtype=float)
+    return f"d({theta})/dt", np.gradient(np.unwrap(df[theta].to_numpy(dtype=float)), t)
+
+
+def _controller_from_text(text: str) -> str:
+    t = text.lower()
+    tokens = set(re.split(r"[^a-z0-9]+", t))
+    if "vssvs" in t:
+        return "VSSVS"
+    if "zero_power" in t or "zeropower" in t or "zero-power" in t:
+        return "zero-power PID"
+    if "pd" in tokens:
+        return "PD"
+    if "pid" in tokens or "pid" in t:
+        return "PID"
+    return ""
+
+
+def _to_float(value):
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return value
+
+
+def load_batch(folder: Path) -> tuple[list[RunData], dict, list[str]]:
+    """Runs of a batch folder in summary order, ``batch.json``, and problems.
+
+    Rows of summary.csv without a folder are kept (their error is what the user needs to see);
+    run folders that the summary does not list are appended, so nothing on disk is hidden.
+    """
+    problems = []
+    batch, p = read_json(folder / "batch.json")
+    if p and "missing" not in p:
+        problems.append(p)
+    rows = []
+    try:
+        table = pd.read_csv(folder / "summary.csv", dtype=str, keep_default_na=False)
+        rows = table.to_dict("records")
+    except FileNotFoundError:
+        problems.append("summary.csv missing")
+    except Exception as exc:
+        problems.append(f"summary.csv unreadable: {exc}")
+    runs, seen = [], set()
+    for row in rows:
+        rid = str(row.get("run_id", ""))
+        sub = _child(folder, rid)
+        runs.append(RunData.load(sub, row))
+        seen.add(rid)
+    for sub in sorted(p for p in folder.iterdir() if p.is_dir() and (p / "run.json").is_file()):
+        r = RunData.load(sub)
+        if r.run_id not in seen:
+            runs.append(r)
+            seen.add(r.run_id)
+    # Rows of an interrupted batch that have not run yet (batch.json "pending").
+    pending = (batch or {}).get("pending")
+    for rid in pending if isinstance(pending, list) else []:
+        if str(rid) not in seen:
+            runs.append(RunData(str(rid), None, summary={"run_id": str(rid), "status": "pending"}))
+            seen.add(str(rid))
+    return runs, batch or {}, problems
+
+
+def _child(folder: Path, name: str) -> Path | None:
+    """``folder/name`` if ``name`` is a plain folder name that exists inside ``folder``."""
+    if not name or name in (".", "..") or "/" in name or "\\" in name or "\0" in name:
+        return None
+    sub = folder / name
+    return sub if sub.is_dir() else None

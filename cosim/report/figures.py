@@ -1,0 +1,216 @@
+"""Figures of the report: matplotlib (Agg) -> SVG -> ``data:`` URI for an ``<img>``.
+
+An SVG inside ``<img>`` cannot run script or fetch anything, needs no server and keeps its ids
+private (several figures on one page cannot clash). Every trace goes through :func:`envelope`
+first, so a page stays small whatever the record length: at most :data:`MAX_POINTS` vertices
+per trace, and the min/max of each bucket are kept so that peaks (impacts, overshoot) survive.
+"""
+from __future__ import annotations
+
+import base64
+import io
+import math
+from dataclasses import dataclass, field
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
+import numpy as np  # noqa: E402
+
+#: Largest number of vertices of one plotted trace.
+MAX_POINTS = 2000
+
+_STYLE = {
+    "figure.dpi": 100,
+    "font.size": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "legend.fontsize": 8,
+    "legend.framealpha": 0.85,
+    "svg.fonttype": "path",
+    "axes.formatter.useoffset": False,
+    "svg.hashsalt": None,
+}
+
+
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
+    """Min/max decimation of one trace to at most ``max_points`` points.
+
+    The samples are cut into ``(max_points - 2) // 2`` equal buckets; from each the smallest
+    and the largest sample are kept in time order, plus the first and last sample. So every
+    local extreme that is the extreme of its bucket (any isolated peak) is still drawn.
+
+    Parameters
+    ----------
+    t, y : ndarray
+        Time (any unit) and values, same length.
+    max_points : int
+        Upper bound of the returned length (>= 4).
+
+    Returns
+    -------
+    t, y : ndarray
+        The kept samples (views are never returned; the input is not modified).
+    """
+    t = np.asarray(t)
+    y = np.asarray(y, dtype=float)
+    n = len(y)
+    if n <= max_points:
+        return t.copy(), y.copy()
+    buckets = max(1, (max_points - 2) // 2)
+    width = math.ceil(n / buckets)
+    padded = np.full(buckets * width, np.nan)
+    padded[:n] = y
+    blocks = padded.reshape(buckets, width)
+    finite = np.isfinite(blocks)
+    lo = np.argmin(np.where(finite, blocks, np.inf), axis=1)
+    hi = np.argmax(np.where(finite, blocks, -np.inf), axis=1)
+    offset = np.arange(buckets) * width
+    idx = np.concatenate(([0, n - 1], lo + offset, hi + offset))
+    idx = np.unique(idx[idx < n])
+    return t[idx], y[idx]
+
+
+def _margins(fig, width: float, height: float, top: float = 0.15) -> None:
+    """Fixed margins in inches (a layout engine doubles the drawing time of a figure)."""
+    fig.subplots_adjust(left=0.95 / width, right=1.0 - 0.15 / width, bottom=0.55 / height,
+                        top=1.0 - top / height, hspace=0.25)
+
+
+def to_data_uri(fig) -> str:
+    """Render ``fig`` as SVG into a ``data:image/svg+xml;base64`` URI and close it."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="svg", metadata={"Date": None})
+    plt.close(fig)
+    return "data:image/svg+xml;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def plain(text: str) -> str:
+    """A user string safe for a matplotlib label: ``$`` would start mathtext and can fail."""
+    return str(text).replace("\\", "\\\\").replace("$", r"\$")
+
+
+@dataclass
+class Trace:
+    """One line of a panel: values already in display units."""
+
+    label: str
+    t: np.ndarray
+    y: np.ndarray
+    style: dict = field(default_factory=dict)
+
+
+@dataclass
+class Panel:
+    """One axes of a stacked time figure.
+
+    ``hlines`` are ``(value, label, style)`` reference lines (clearance, air gap, current
+    limit); ``ylim`` is fixed when given (e.g. the full air gap), else the axis spans at least
+    ``min_span`` (so a flat trace is not blown up to rounding noise).
+    """
+
+    ylabel: str
+    traces: list
+    hlines: list = field(default_factory=list)
+    ylim: tuple | None = None
+    min_span: float = 0.0
+    legend: bool = True
+
+
+def time_figure(panels: list[Panel], xlabel: str, title: str = "") -> str:
+    """Stacked panels sharing the time axis -> data URI."""
+    with plt.rc_context(_STYLE):
+        height = 1.0 + 1.8 * len(panels)
+        fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
+                                 figsize=(8.0, height))
+        _margins(fig, 8.0, height, top=0.45 if title else 0.15)
+        for ax, panel in zip(axes[:, 0], panels):
+            for tr in panel.traces:
+                t, y = envelope(tr.t, tr.y)
+                ax.plot(t, y, label=plain(tr.label), linewidth=1.0, **tr.style)
+            for value, label, style in panel.hlines:
+                ax.axhline(value, label=plain(label) if label else None, linewidth=0.9,
+                           **style)
+            if panel.ylim is not None:
+                ax.set_ylim(*panel.ylim)
+            elif panel.min_span > 0.0:
+                lo, hi = ax.get_ylim()
+                if hi - lo < panel.min_span:
+                    mid = 0.5 * (lo + hi)
+                    ax.set_ylim(mid - 0.5 * panel.min_span, mid + 0.5 * panel.min_span)
+            ax.set_ylabel(plain(panel.ylabel))
+            if panel.legend and (panel.traces or panel.hlines):
+                ax.legend(loc="upper right", ncols=min(4, len(panel.traces) + len(panel.hlines)))
+        axes[-1, 0].set_xlabel(xlabel)
+        if title:
+            axes[0, 0].set_title(plain(title))
+        return to_data_uri(fig)
+
+
+def orbit_figure(x_um: np.ndarray, y_um: np.ndarray, clearance_um: float | None,
+                 gap_um: float | None, title: str) -> str:
+    """x-y orbit in um: left against the touchdown clearance and air gap circles, right zoomed
+    on the orbit itself -> data URI.
+
+    ``x_um``, ``y_um`` are the samples at speed; an orbit retraces itself every revolution, so
+    the latest :data:`MAX_POINTS` samples (many revolutions at the usual sample rates) show the
+    steady orbit without the zigzag a decimation would draw.
+    """
+    x, y = x_um[-MAX_POINTS:], y_um[-MAX_POINTS:]
+    with plt.rc_context(_STYLE):
+        fig, axes = plt.subplots(1, 2, figsize=(9.0, 4.6))
+        fig.subplots_adjust(left=0.09, right=0.98, bottom=0.12, top=0.86, wspace=0.3)
+        phi = np.linspace(0.0, 2.0 * np.pi, 361)
+        for ax, full in zip(axes, (True, False)):
+            ax.plot(x, y, linewidth=0.8, label="orbit")
+            if full:
+                if clearance_um:
+                    ax.plot(clearance_um * np.cos(phi), clearance_um * np.sin(phi), "--",
+                            color="tab:orange", linewidth=1.0, label="touchdown clearance")
+                if gap_um:
+                    ax.plot(gap_um * np.cos(phi), gap_um * np.sin(phi), ":", color="tab:red",
+                            linewidth=1.0, label="air gap")
+                ax.legend(loc="upper right", fontsize=7)
+                ax.set_title("against clearance and air gap")
+            else:
+                # At least 2 um across: a smaller orbit is numerical noise, not motion.
+                half = max(1.0, 0.55 * max(float(np.ptp(x)), float(np.ptp(y))))
+                cx, cy = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
+                ax.set_xlim(cx - half, cx + half)
+                ax.set_ylim(cy - half, cy + half)
+                ax.set_title("zoom")
+            ax.set_aspect("equal", adjustable="box")
+            ax.set_xlabel("x (um)")
+            ax.set_ylabel("y (um)")
+        fig.suptitle(plain(title))
+        return to_data_uri(fig)
+
+
+def xy_figure(series: list[tuple[str, np.ndarray, np.ndarray, dict]], xlabel: str, ylabel: str,
+              title: str, lines: list[tuple[str, np.ndarray, np.ndarray, dict]] = (),
+              key: tuple[str, str] | None = None) -> str:
+    """Points (simulation) and lines (closed form) against a swept parameter -> data URI.
+
+    The legend sits right of the axes so it never hides a point; with ``key = (line label,
+    point label)`` the lines carry the group labels and two black samples explain the styles.
+    """
+    with plt.rc_context(_STYLE):
+        fig, ax = plt.subplots(figsize=(8.6, 4.4))
+        _margins(fig, 8.6, 4.4, top=0.4)
+        fig.subplots_adjust(right=1.0 - 2.1 / 8.6)
+        for label, x, y, style in lines:
+            ax.plot(x, y, label=plain(label), linewidth=1.2, **style)
+        for label, x, y, style in series:
+            ax.plot(x, y, linestyle="none", marker=style.pop("marker", "o"),
+                    label=plain(label) if label else None, **style)
+        if key is not None:
+            ax.plot([], [], "-", color="k", label=plain(key[0]))
+            ax.plot([], [], "o", color="k", label=plain(key[1]))
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(plain(title))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+        return to_data_uri(fig)

@@ -1,0 +1,189 @@
+"""Run folders: writing and reading the results contract (``.notes/COMMON.md``, DESIGN.md 9).
+
+A run folder holds
+
+- ``timeseries.parquet``: column ``time`` (s) and one column per recorded ``slave.variable``
+  (SI); the units as JSON ``{column: unit}`` in the parquet schema metadata under ``cosim.units``;
+- ``metrics.json``: flat ``{metric name: float or null}`` (SI);
+- ``run.json``: run id, status (``ok``, ``failed``, ``timeout``), error, duration, scenario path,
+  overrides, the resolved scenario, FMU hashes and GUIDs, versions, start time, seed, events.
+
+Every file is written to a temporary file in the same folder and moved into place with
+``os.replace``; an old ``run.json`` is removed before anything else is written and the new one is
+written last, so a folder whose ``run.json`` says ``ok`` is complete.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import platform
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+UNITS_KEY = b"cosim.units"
+TIMESERIES = "timeseries.parquet"
+METRICS_FILE = "metrics.json"
+RUN_FILE = "run.json"
+
+
+@dataclass
+class RunRecord:
+    """A run in memory, as written to / read from a run folder.
+
+    ``df`` is ``None`` if no time series exists (a run that failed before its first step).
+    """
+
+    run: dict
+    metrics: dict = field(default_factory=dict)
+    df: pd.DataFrame | None = None
+
+
+#: Marks the temporary files of atomic writes, so that a resumed batch can sweep up the ones a
+#: killed process left behind.
+TEMP_MARK = ".tmp-"
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
+
+def atomic_write(path: Path, write) -> None:
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, flush it to disk and move it
+    onto ``path`` with ``os.replace``: a reader, or a rerun after SIGKILL, sees the old file or
+    the new one, never half of one. The file gets the usual permissions (mkstemp makes 0600)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}", dir=path.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
+        os.close(fd)
+        write(Path(tmp))
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """``atomic_write`` of ``data``."""
+    atomic_write(path, lambda tmp: tmp.write_bytes(data))
+
+
+def _jsonable(value):
+    """Plain JSON data: NaN and infinities become ``None`` (JSON has no NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        return _jsonable(value.item())
+    return value
+
+
+def write_json(path: Path | str, data) -> None:
+    """Write ``data`` as indented, valid JSON (no NaN), atomically."""
+    text = json.dumps(_jsonable(data), indent=2, allow_nan=False, sort_keys=False) + "\n"
+    atomic_write(Path(path), lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def read_json(path: Path | str):
+    return json.loads(Path(path).read_text(encoding="utf-8"))
+
+
+def write_timeseries(path: Path | str, df: pd.DataFrame) -> None:
+    """Write ``df`` (``time`` + SI columns, units in ``df.attrs["units"]``) as parquet with the
+    units in the schema metadata under ``cosim.units``, atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(pd.DataFrame(df), preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    # pandas' own metadata would carry df.attrs a second time; the contract key is enough.
+    meta.pop(b"pandas", None)
+    meta[UNITS_KEY] = json.dumps(dict(df.attrs.get("units", {}))).encode()
+    table = table.replace_schema_metadata(meta)
+    atomic_write(Path(path), lambda tmp: pq.write_table(table, tmp))
+
+
+def read_timeseries(path: Path | str) -> pd.DataFrame:
+    """Read a ``timeseries.parquet``; units into ``df.attrs["units"]``."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    df = table.to_pandas()
+    raw = (table.schema.metadata or {}).get(UNITS_KEY)
+    df.attrs["units"] = json.loads(raw) if raw else {}
+    return df
+
+
+def write_run(out_dir: Path | str, record: RunRecord, csv: bool = False) -> Path:
+    """Write a run folder (see module docstring); ``csv=True`` also writes timeseries.csv.
+
+    Returns the folder.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / RUN_FILE).unlink(missing_ok=True)
+    if record.df is not None:
+        write_timeseries(out / TIMESERIES, record.df)
+        if csv:
+            atomic_write(out / "timeseries.csv",
+                          lambda tmp: record.df.to_csv(tmp, index=False, float_format="%.17g"))
+    else:
+        (out / TIMESERIES).unlink(missing_ok=True)
+    write_json(out / METRICS_FILE, record.metrics)
+    write_json(out / RUN_FILE, record.run)
+    return out
+
+
+def read_run(run_dir: Path | str) -> RunRecord:
+    """Read a run folder written by :func:`write_run`."""
+    d = Path(run_dir)
+    run = read_json(d / RUN_FILE)
+    metrics = read_json(d / METRICS_FILE) if (d / METRICS_FILE).exists() else {}
+    df = read_timeseries(d / TIMESERIES) if (d / TIMESERIES).exists() else None
+    return RunRecord(run=run, metrics=metrics, df=df)
+
+
+def is_complete(run_dir: Path | str) -> bool:
+    """True if ``run_dir`` holds a ``run.json`` with status ``ok`` (hence every other file)."""
+    try:
+        return read_json(Path(run_dir) / RUN_FILE).get("status") == "ok"
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def sha256(path: Path | str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def fmu_record(path: Path | str) -> dict:
+    """``{"path", "sha256", "guid"}`` of an FMU file (GUID from its modelDescription)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path))
+    return {"path": str(Path(path).resolve()), "sha256": sha256(path), "guid": md.guid}
+
+
+def versions() -> dict:
+    """Versions of Python, cosim and the numerical packages a result depends on."""
+    import importlib.metadata as im
+
+    out = {"python": platform.python_version(), "platform": platform.platform()}
+    for pkg in ("cosim", "fmpy", "numpy", "scipy", "pandas", "pyarrow"):
+        try:
+            out[pkg] = im.version(pkg)
+        except im.PackageNotFoundError:
+            out[pkg] = None
+    return out

@@ -1,0 +1,436 @@
+"""An FMU as a slave: FMI 2.0 and FMI 3.0 Co-Simulation over fmpy (DESIGN.md section 3).
+
+::
+
+    plant = FmuSlave("fmus/build/amb3dof.fmu")
+    plant.variables             # Real (FMI 2) / Float64 (FMI 3) scalars, units converted to SI
+
+Units: the FMU's declared units (``unit`` or the ``declaredType``'s unit, with the
+``UnitDefinitions`` factor/offset when given, otherwise parsed by :mod:`cosim.units`) are
+converted, so ``get_real``/``set_real`` and ``Variable.unit``/``start`` are SI as the slave
+contract says: a variable declared in ``mm`` appears with unit ``m`` and values in metres.
+``declared_units`` keeps the FMU's own unit names. An unknown unit name is passed through
+unconverted (listed in ``warnings``).
+
+Life cycle (FMI): ``enter_initialization(t0, parameters)`` instantiates, sets the parameters
+and initial values and enters initialisation mode; the master then sets connected inputs;
+``exit_initialization()`` ends it. ``instantiate`` does both. ``do_step`` maps an FMU error
+status to :class:`cosim.errors.SlaveError` quoting the FMU's last log messages; errors during
+initialisation (an FMU rejecting a parameter) are :class:`cosim.errors.ConfigurationError`.
+
+For the master's hot path, ``real_reader(refs)`` and ``real_writer(refs)`` return functions over
+preallocated ctypes/numpy buffers (one fmi*GetReal/SetReal call, no allocation of our own).
+
+Model-Exchange-only FMUs are run by :class:`cosim.slaves.me_slave.ModelExchangeSlave`;
+``open_fmu(path)`` picks the right class from the modelDescription.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import zipfile
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from cosim.errors import ConfigurationError, SlaveError
+from cosim.slaves.base import Slave, Variable
+from cosim.units import UnitError, parse_unit, si_unit
+
+_REAL_TYPES = {"2.0": ("Real",), "3.0": ("Float64",)}
+_LEVELS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+def _check_archive(path: Path) -> None:
+    """Refuse archives that are not zip files or whose members would land outside the
+    extraction folder (absolute paths, drive letters, ``..``)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = archive.namelist()
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ConfigurationError(f"FMU {path.name!r} is not a valid zip archive: {exc}") from None
+    for name in names:
+        parts = name.replace("\\", "/").split("/")
+        if name.startswith(("/", "\\")) or ":" in name or ".." in parts:
+            raise ConfigurationError(f"FMU {path.name!r}: archive member {name!r} points outside "
+                                     "the FMU folder (path traversal); refusing to extract")
+
+
+class FmuSlave(Slave):
+    """An FMI 2.0 / 3.0 Co-Simulation FMU.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file.
+    instance_name : str, optional
+        FMI instance name (default: the slave name given by the Execution, else the model name).
+    """
+
+    #: Attribute of fmpy's ModelDescription holding the interface this class drives.
+    interface = "coSimulation"
+    interface_label = "Co-Simulation"
+
+    def __init__(self, path: str | Path, instance_name: str | None = None):
+        from fmpy import read_model_description
+
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise ConfigurationError(f"FMU file {str(self.path)!r} does not exist")
+        _check_archive(self.path)
+        try:
+            md = read_model_description(str(self.path))
+        except Exception as exc:  # fmpy raises many kinds for a bad archive or XML
+            raise ConfigurationError(f"FMU {self.path.name!r}: cannot read modelDescription.xml: "
+                                     f"{exc}") from None
+        if md.fmiVersion not in _REAL_TYPES:
+            raise ConfigurationError(f"FMU {self.path.name!r} is FMI {md.fmiVersion}; FmuSlave "
+                                     "supports FMI 2.0 and 3.0 Co-Simulation")
+        if getattr(md, self.interface) is None:
+            raise ConfigurationError(
+                f"FMU {self.path.name!r} has no {self.interface_label} interface; "
+                "open it with cosim.slaves.fmu_slave.open_fmu, which picks the interface")
+        self.model_description = md
+        self.fmi_version = md.fmiVersion
+        self.guid = md.guid
+        self.instance_name = instance_name
+        self.log: deque[str] = deque(maxlen=200)
+        self.warnings: list[str] = []
+        self.declared_units: dict[str, str] = {}
+        self._fmu = None
+        self._unzip: str | None = None
+        self._variables, self._scale, self._offset = self._read_variables(md)
+        self._by_name = {v.name: v for v in self._variables}
+
+    # -- model description --------------------------------------------------------------------
+
+    def _unit_of(self, declared: str, definitions: dict) -> tuple[str, float, float]:
+        """SI unit string, scale and offset of a declared unit name."""
+        if not declared:
+            return "", 1.0, 0.0
+        base = definitions.get(declared)
+        if base is not None:
+            dims = (base.m, base.kg, base.s, base.A, base.K, base.mol, base.cd)
+            scale, offset = float(base.factor), float(base.offset)
+            if scale == 1.0 and offset == 0.0:
+                return declared, 1.0, 0.0
+            return si_unit(dims), scale, offset
+        try:
+            unit = parse_unit(declared)
+        except UnitError:
+            self.warnings.append(f"unit {declared!r} is not known; values passed unconverted")
+            return declared, 1.0, 0.0
+        if unit.scale == 1.0:
+            return declared, 1.0, 0.0
+        return si_unit(unit.dims), unit.scale, 0.0
+
+    def _read_variables(self, md):
+        definitions = {u.name: u.baseUnit for u in md.unitDefinitions if u.baseUnit is not None}
+        kinds = _REAL_TYPES[md.fmiVersion]
+        variables, scales, offsets = [], [], []
+        for v in md.modelVariables:
+            if v.type not in kinds or getattr(v, "dimensions", None):
+                continue
+            declared = v.unit or (v.declaredType.unit if v.declaredType is not None else None) \
+                or ""
+            unit, scale, offset = self._unit_of(declared, definitions)
+            start = None
+            if v.start not in (None, ""):
+                try:
+                    start = float(v.start) * scale + offset
+                except (TypeError, ValueError):
+                    start = None
+            causality = v.causality or "local"
+            if causality == "structuralParameter":
+                causality = "parameter"
+            variables.append(Variable(v.name, int(v.valueReference), causality, unit, start,
+                                      v.variability or "continuous", v.description or ""))
+            self.declared_units[v.name] = declared
+            scales.append(scale)
+            offsets.append(offset)
+        return variables, dict(zip((v.ref for v in variables), scales)), \
+            dict(zip((v.ref for v in variables), offsets))
+
+    @property
+    def variables(self) -> list[Variable]:
+        return self._variables
+
+    # -- life cycle ---------------------------------------------------------------------------
+
+    def _log_fmi2(self, component, instance_name, status, category, message):
+        self._log_message(status, category, message)
+
+    def _log_fmi3(self, environment, status, category, message):
+        self._log_message(status, category, message)
+
+    def _log_message(self, status, category, message):
+        text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        label = _LEVELS[status] if 0 <= status < len(_LEVELS) else str(status)
+        self.log.append(f"[{label}] {text}")
+
+    def last_messages(self, n: int = 5) -> str:
+        """The FMU's last ``n`` log messages, for error reports."""
+        return " | ".join(list(self.log)[-n:])
+
+    def _fail(self, what: str, exc: Exception, named: bool = True) -> str:
+        messages = self.last_messages()
+        who = f"slave {self.name!r} (FMU {self.path.name!r})" if named and \
+            self.name != "slave" else f"FMU {self.path.name!r}"
+        return f"{who}: {what} failed ({exc})" + (
+            f"; FMU says: {messages}" if messages else "")
+
+    def _fmu_class(self):
+        """The fmpy class of this interface and FMI version."""
+        if self.fmi_version == "2.0":
+            from fmpy.fmi2 import FMU2Slave
+            return FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+        return FMU3Slave
+
+    def enter_initialization(self, start_time: float, parameters: dict[str, float]) -> None:
+        """Extract, instantiate, set ``parameters`` (name -> SI value; parameters and initial
+        input values) and enter initialisation mode at ``start_time`` (s)."""
+        from fmpy import extract
+
+        unknown = [k for k in parameters if k not in self._by_name]
+        if unknown:
+            from cosim.names import unknown as unknown_message
+            raise ConfigurationError(unknown_message("parameter", unknown[0],
+                                                     f"FMU {self.path.name!r}", self._by_name))
+        try:
+            self._unzip = extract(str(self.path))
+            md = self.model_description
+            name = self.instance_name or (self.name if self.name != "slave" else md.modelName)
+            common = dict(guid=md.guid, unzipDirectory=self._unzip,
+                          modelIdentifier=getattr(md, self.interface).modelIdentifier,
+                          instanceName=name)
+            fmu_class = self._fmu_class()
+            if self.fmi_version == "2.0":
+                from fmpy.fmi2 import (calloc, fmi2CallbackAllocateMemoryTYPE,
+                                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                                       fmi2CallbackLoggerTYPE, free)
+                from fmpy.logging import addLoggerProxy
+
+                callbacks = fmi2CallbackFunctions()
+                callbacks.logger = fmi2CallbackLoggerTYPE(self._log_fmi2)
+                callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+                callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+                addLoggerProxy(ctypes.byref(callbacks))
+                self._callbacks = callbacks
+                self._fmu = fmu_class(**common)
+                self._fmu.instantiate(callbacks=callbacks)
+                self._fmu.setupExperiment(startTime=start_time)
+            else:
+                self._fmu = fmu_class(**common)
+                self._fmu.instantiate(logMessage=self._log_fmi3)
+        except Exception as exc:
+            self.terminate()
+            raise ConfigurationError(self._fail("instantiation", exc)) from None
+        if parameters:
+            refs = np.array([self._by_name[k].ref for k in parameters], dtype=np.int64)
+            try:
+                self.real_writer(refs)(np.array([float(v) for v in parameters.values()]))
+            except Exception as exc:
+                names = ", ".join(parameters)
+                self.terminate()
+                raise ConfigurationError(self._fail(f"setting {names}", exc)) from None
+        try:
+            if self.fmi_version == "2.0":
+                self._fmu.enterInitializationMode()
+            else:
+                self._fmu.enterInitializationMode(startTime=start_time)
+        except Exception as exc:
+            self.terminate()
+            raise ConfigurationError(self._fail("enterInitializationMode", exc)) from None
+        self._component = self._fmu.component
+
+    def exit_initialization(self) -> None:
+        """Leave initialisation mode (FMU ready to step)."""
+        try:
+            self._fmu.exitInitializationMode()
+        except Exception as exc:
+            self.terminate()
+            raise ConfigurationError(self._fail("exitInitializationMode", exc)) from None
+        if self.fmi_version == "2.0":
+            self._do_step = self._fmu.fmi2DoStep
+        else:
+            self._do_step = self._fmu.fmi3DoStep
+            self._flags = [ctypes.c_bool() for _ in range(3)]
+            self._last_time = ctypes.c_double()
+            self._flag_refs = [ctypes.byref(f) for f in self._flags] + [
+                ctypes.byref(self._last_time)]
+
+    def instantiate(self, start_time: float, parameters: dict[str, float]) -> None:
+        self.enter_initialization(start_time, parameters)
+        self.exit_initialization()
+
+    def do_step(self, t: float, h: float) -> None:
+        try:
+            if self.fmi_version == "2.0":
+                self._do_step(self._component, t, h, 1)
+            else:
+                self._do_step(self._component, t, h, True, *self._flag_refs)
+        except Exception as exc:
+            raise SlaveError(self.name, t, self._fail(f"doStep(t={t:.9g}, h={h:.9g})", exc,
+                                                 named=False)) \
+                from None
+        if self.fmi_version == "3.0" and self._flags[1].value:
+            raise SlaveError(self.name, t, f"FMU {self.path.name!r} asked to terminate the "
+                             f"simulation; FMU says: {self.last_messages()}")
+
+    def terminate(self) -> None:
+        fmu, self._fmu = self._fmu, None
+        if fmu is not None:
+            try:
+                fmu.terminate()
+            except Exception:  # noqa: BLE001 - a broken instance is still freed below
+                pass
+            try:
+                fmu.freeInstance()
+            except Exception:  # noqa: BLE001
+                pass
+        if self._unzip is not None:
+            shutil.rmtree(self._unzip, ignore_errors=True)
+            self._unzip = None
+
+    def __del__(self):
+        try:
+            self.terminate()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    # -- values -------------------------------------------------------------------------------
+
+    def _conversion(self, refs):
+        scale = np.array([self._scale.get(int(r), 1.0) for r in refs])
+        offset = np.array([self._offset.get(int(r), 0.0) for r in refs])
+        if np.all(scale == 1.0) and np.all(offset == 0.0):
+            return None, None
+        return scale, offset
+
+    def _native(self, refs):
+        vr_type = ctypes.c_uint32 * len(refs)
+        vr = vr_type(*[int(r) for r in refs])
+        if self._fmu is None:
+            raise SlaveError(self.name, math.nan, f"FMU {self.path.name!r} is not instantiated")
+        if self.fmi_version == "2.0":
+            return vr, self._fmu.fmi2GetReal, self._fmu.fmi2SetReal
+        return vr, self._fmu.fmi3GetFloat64, self._fmu.fmi3SetFloat64
+
+    def real_reader(self, refs: np.ndarray):
+        """A function returning the SI values of ``refs`` in a reused array (hot path)."""
+        vr, get, _ = self._native(refs)
+        n = len(refs)
+        raw = np.zeros(n)
+        ptr = raw.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        component = self._fmu.component
+        scale, offset = self._conversion(refs)
+        three = self.fmi_version == "3.0"
+        if scale is None:
+            if three:
+                def read():
+                    get(component, vr, n, ptr, n)
+                    return raw
+            else:
+                def read():
+                    get(component, vr, n, ptr)
+                    return raw
+            return read
+        out = np.zeros(n)
+
+        def read_scaled():
+            if three:
+                get(component, vr, n, ptr, n)
+            else:
+                get(component, vr, n, ptr)
+            np.multiply(raw, scale, out=out)
+            np.add(out, offset, out=out)
+            return out
+        return read_scaled
+
+    def real_writer(self, refs: np.ndarray):
+        """A function setting ``refs`` to SI values (hot path)."""
+        vr, _, put = self._native(refs)
+        n = len(refs)
+        raw = np.zeros(n)
+        ptr = raw.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        component = self._fmu.component
+        scale, offset = self._conversion(refs)
+        three = self.fmi_version == "3.0"
+
+        def write(values):
+            if scale is None:
+                raw[:] = values
+            else:
+                np.subtract(values, offset, out=raw)
+                np.divide(raw, scale, out=raw)
+            if three:
+                put(component, vr, n, ptr, n)
+            else:
+                put(component, vr, n, ptr)
+        return write
+
+    def get_real(self, refs: np.ndarray) -> np.ndarray:
+        try:
+            return self.real_reader(np.asarray(refs))().copy()
+        except SlaveError:
+            raise
+        except Exception as exc:
+            raise SlaveError(self.name, math.nan, self._fail("getReal", exc, False)) from None
+
+    def set_real(self, refs: np.ndarray, values: np.ndarray) -> None:
+        try:
+            self.real_writer(np.asarray(refs))(np.asarray(values, dtype=float))
+        except SlaveError:
+            raise
+        except Exception as exc:
+            raise SlaveError(self.name, math.nan, self._fail("setReal", exc, False)) from None
+
+    # -- state --------------------------------------------------------------------------------
+
+    def get_state(self):
+        """FMU state handle (requires canGetAndSetFMUstate); free it with ``free_state``."""
+        self._require_state()
+        if self.fmi_version == "2.0":
+            return self._fmu.getFMUstate()
+        return self._fmu.getFMUState()
+
+    def set_state(self, state) -> None:
+        self._require_state()
+        if self.fmi_version == "2.0":
+            self._fmu.setFMUstate(state)
+        else:
+            self._fmu.setFMUState(state)
+
+    def free_state(self, state) -> None:
+        """Release a state handle returned by ``get_state``."""
+        if self._fmu is None:
+            return
+        if self.fmi_version == "2.0":
+            self._fmu.freeFMUstate(state)
+        else:
+            self._fmu.freeFMUState(state)
+
+    def _require_state(self) -> None:
+        if not getattr(self.model_description, self.interface).canGetAndSetFMUstate:
+            raise NotImplementedError(f"FMU {self.path.name!r} cannot get and set its state "
+                                      "(canGetAndSetFMUstate is false)")
+        if self._fmu is None:
+            raise SlaveError(self.name, math.nan, f"FMU {self.path.name!r} is not instantiated")
+
+
+def open_fmu(path: str | Path, instance_name: str | None = None) -> FmuSlave:
+    """The slave for ``path``: ``FmuSlave`` if the FMU has a Co-Simulation interface, else
+    ``ModelExchangeSlave`` (the master integrates it with CVODE)."""
+    from fmpy import read_model_description
+
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception:  # noqa: BLE001 - FmuSlave reports the unreadable archive properly
+        return FmuSlave(path, instance_name)
+    if md.coSimulation is None and md.modelExchange is not None:
+        from cosim.slaves.me_slave import ModelExchangeSlave
+        return ModelExchangeSlave(path, instance_name)
+    return FmuSlave(path, instance_name)

@@ -1,0 +1,161 @@
+"""Metrics against closed forms of signals whose answers are known analytically."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim.errors import ConfigurationError
+from cosim.metrics import (METRICS, compute_metrics, contact_time, control_power, far_side_contact,
+                           far_side_margin, impacts, liftoff_time, max_current, metric_unit,
+                           one_sided_fluctuation, orbit_radius, overshoot, peak_to_peak,
+                           register, rms_current, settling_time, steady_offset,
+                           time_at_current_limit)
+
+
+def test_settling_time_of_exponential_decay_is_tau_log_ratio():
+    # x = x0 exp(-t/tau) enters |x| <= band at t = tau ln(x0/band).
+    tau, x0, band = 0.02, 0.2e-3, 10e-6
+    t = np.arange(0, 0.3, 1e-4)
+    x = x0 * np.exp(-t / tau)
+    assert settling_time(t, x, band=band) == pytest.approx(tau * math.log(x0 / band), abs=1e-6)
+
+
+def test_settling_time_counts_the_last_exit_from_the_band():
+    # A damped oscillation re-leaves the band after its first entry: the later time counts.
+    zeta, wn, x0, band = 0.2, 400.0, 0.2e-3, 10e-6
+    t = np.arange(0, 0.2, 1e-5)
+    wd, s = wn * math.sqrt(1 - zeta ** 2), zeta * wn
+    x = x0 * np.exp(-s * t) * (np.cos(wd * t) + s / wd * np.sin(wd * t))
+    ts = settling_time(t, x, band=band)
+    after = t >= ts + 1e-5
+    assert np.all(np.abs(x[after]) <= band)
+    assert np.max(np.abs(x[(t > ts - 2e-3) & (t < ts - 1e-5)])) > band
+    # The envelope bound x0 e^{-s t}/sqrt(1-zeta^2) reaches the band a little after ts.
+    envelope = math.log(x0 / (band * math.sqrt(1 - zeta ** 2))) / s
+    assert ts <= envelope
+
+
+def test_settling_time_none_when_outside_at_end_and_relative_to_window():
+    t = np.linspace(0, 1, 1001)
+    assert settling_time(t, 1e-3 * np.ones_like(t)) is None
+    assert settling_time(t, np.zeros_like(t)) == 0.0
+    df = pd.DataFrame({"time": t, "p.x": np.where(t < 0.7, 1e-3, 0.0)})
+    got = compute_metrics(df, {"settling_time": {"variables": ["p.x"], "window": [0.5, 1.0]}})
+    # crossing between samples 0.699 (error 1 mm, outside) and 0.7 (0): interpolated at
+    # 0.699 + (1e-3 - 1e-5)/1e-3 * 1e-3 s, measured from the window start 0.5 s.
+    assert got["settling_time_x"] == pytest.approx(0.699 + 0.99e-3 - 0.5, abs=1e-12)
+
+
+def test_overshoot_of_second_order_free_response_matches_closed_form():
+    # Free response from x0 at rest: first peak past zero is -x0 exp(-zeta pi / sqrt(1-zeta^2)).
+    zeta, wn, x0 = 0.3, 500.0, 0.2e-3
+    t = np.arange(0, 0.1, 1e-6)
+    wd, s = wn * math.sqrt(1 - zeta ** 2), zeta * wn
+    x = x0 * np.exp(-s * t) * (np.cos(wd * t) + s / wd * np.sin(wd * t))
+    expected = x0 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta ** 2))
+    assert overshoot(t, x) == pytest.approx(expected, rel=1e-6)
+    assert overshoot(t, -x) == pytest.approx(expected, rel=1e-6)
+    # Monotone approach: no overshoot.
+    assert overshoot(t, x0 * np.exp(-t / 0.01)) == 0.0
+
+
+def test_contact_metrics_on_a_known_flag():
+    t = np.arange(0, 1.0, 0.01)       # 100 samples, dt = 0.01 s
+    c = np.zeros_like(t)
+    c[:20] = 1.0                       # resting on the bearing until 0.2 s
+    c[50:53] = 1.0                     # an impact lasting 0.03 s
+    c[70:71] = 1.0                     # a second impact, 0.01 s
+    assert contact_time(t, c) == pytest.approx(0.24)
+    assert impacts(t, c) == 2.0
+    # Placed exactly at the clearance: the flag reads 0 for one sample (10 ms here), then the
+    # resting contact, which is not an impact if it starts within start_window.
+    c[0] = 0.0
+    assert impacts(t, c, start_window=0.015) == 2.0
+    assert impacts(t, c) == 3.0
+    assert liftoff_time(t, c) == pytest.approx(0.71)
+    c[-1] = 1.0
+    assert liftoff_time(t, c) is None
+    assert liftoff_time(t, np.zeros_like(t)) == 0.0
+
+
+def test_far_side_margin_and_contact():
+    t = np.linspace(0, 1, 11)
+    x = 0.2e-3 * np.array([1, 0.5, 0, -0.3, -0.1, 0, 0, 0, 0, 0, 0])
+    assert far_side_margin(t, x, clearance=0.2e-3) == pytest.approx(0.14e-3)
+    assert far_side_contact(t, x, clearance=0.2e-3) == 0.0
+    x[3] = -0.2e-3
+    assert far_side_contact(t, x, clearance=0.2e-3) == 1.0
+    # An axis starting at the centre: either side counts.
+    assert far_side_margin(t, np.array([0, 5e-5] + [0] * 9), clearance=0.2e-3) == \
+        pytest.approx(1.5e-4)
+
+
+def test_steady_state_metrics_of_a_sinusoid():
+    # x = c + A sin(w t) over whole periods: one-sided = A, p-p = 2A, mean = c.
+    A, c, f = 30e-6, 5e-6, 83.33
+    t = np.linspace(0, 10 / f, 20001)
+    x = c + A * np.sin(2 * math.pi * f * t)
+    assert one_sided_fluctuation(t, x) == pytest.approx(A, rel=1e-6)
+    assert peak_to_peak(t, x) == pytest.approx(2 * A, rel=1e-6)
+    assert steady_offset(t, x) == pytest.approx(c, abs=1e-12)
+    # Circular orbit of radius r about (c, -c).
+    r = 12e-6
+    ox = c + r * np.cos(2 * math.pi * f * t)
+    oy = -c + r * np.sin(2 * math.pi * f * t)
+    assert orbit_radius(t, ox, oy) == pytest.approx(r, rel=1e-9)
+
+
+def test_current_metrics_and_control_power_eq18():
+    # Paper 000 eq (18): mean of (I sin)^2 over whole periods is I^2/2.
+    amp, f = 1.5, 50.0
+    t = np.linspace(0, 4 / f, 40001)
+    i = amp * np.sin(2 * math.pi * f * t)
+    assert control_power(t, i) == pytest.approx(amp ** 2 / 2, rel=1e-8)
+    assert rms_current(t, i) == pytest.approx(amp / math.sqrt(2), rel=1e-8)
+    assert max_current(t, i) == pytest.approx(amp, rel=1e-8)
+    # Clipped at 1 A: |sin| >= 0.99/1.5 for a fraction 1 - (2/pi) asin(0.66) of the time.
+    frac = 1 - 2 / math.pi * math.asin(0.99 / amp)
+    clipped = np.clip(i, -1.0, 1.0)
+    assert time_at_current_limit(t, clipped, limit=1.0) == pytest.approx(frac * t[-1], abs=2e-4)
+
+
+def test_compute_metrics_names_windows_nan_and_errors():
+    t = np.linspace(0, 1, 101)
+    df = pd.DataFrame({"time": t, "plant.x": np.sin(t), "plant.y": np.cos(t),
+                       "plant.i_x": 2 * t, "plant.z": np.where(t > 0.5, np.nan, 0.0)})
+    df.attrs["units"] = {"plant.x": "m", "plant.y": "m", "plant.i_x": "A", "plant.z": "m"}
+    got = compute_metrics(df, {
+        "max_current": {"variables": ["plant.i_x"], "window": [0.0, 0.5]},
+        "peak_to_peak": {"variables": ["plant.x", "plant.z"]},
+        "orbit_radius": {"variables": ["plant.x", "plant.y"]},
+    })
+    assert got["max_current_i_x"] == pytest.approx(1.0)
+    assert got["peak_to_peak_x"] == pytest.approx(math.sin(1.0))
+    assert got["peak_to_peak_z"] is None          # NaN in the data
+    assert "orbit_radius" in got
+    with pytest.raises(ConfigurationError, match="settling_time"):
+        compute_metrics(df, {"settling_tme": {"variables": ["plant.x"]}})
+    with pytest.raises(ConfigurationError, match="band"):
+        compute_metrics(df, {"settling_time": {"variables": ["plant.x"], "bnd": 1}})
+    with pytest.raises(ConfigurationError, match="plant.x"):
+        compute_metrics(df, {"settling_time": {"variables": ["plant.xx"]}})
+    with pytest.raises(ConfigurationError, match="exactly 2"):
+        compute_metrics(df, {"orbit_radius": {"variables": ["plant.x"]}})
+    assert metric_unit("peak_to_peak_x", df.attrs["units"]) == "m"
+    assert metric_unit("max_current_i_x") == "A"
+    assert metric_unit("settling_time_z") == "s"
+
+
+def test_registry_describes_every_value_name():
+    assert METRICS["settling_time"].unit == "s"
+    unit, text = METRICS["one_sided_fluctuation_z"]
+    assert unit == "m" and "单边位移波动" in text and text.endswith("(z)")
+    register("stiffness_test_only", "N/m", "a closed form registered by another module")
+    assert METRICS["stiffness_test_only"] == ("N/m", "a closed form registered by another module")
+    with pytest.raises(ValueError):
+        register("stiffness_test_only", "N/m", "twice")
+    with pytest.raises(KeyError):
+        METRICS["no_such_metric"]
