@@ -87,8 +87,12 @@ class Published:
 
 _LIFTOFF_REASON = ("the paper reads 'back to equilibrium' off an oscilloscope without a band and "
                    "does not publish its gains; we use a 10 um band and our own gains")
-_FLUCT_REASON = ("the rig's unbalance, runout and drive disturbance are not published; ours are "
-                 "scenario parameters, so only the PID/VSSVS ordering is comparable")
+_FLUCT_PID_REASON = ("calibrated, not predicted: the rig's unbalance and drive disturbance are not "
+                     "published, so scenarios/amb_5000rpm_pid.toml sets them (95.4 um unbalance, "
+                     "36 N axial at 1x) to give the paper's PID values")
+_FLUCT_VSSVS_REASON = ("a prediction with the PID-calibrated disturbances; our VSSVS gains differ "
+                       "from eq (34) (its k1 + k2 read in SI is unstable at 10 kHz sampling), so "
+                       "only the PID/VSSVS ordering is comparable")
 
 PUBLISHED: tuple[Published, ...] = (
     Published("002-liftoff-pid", "002", "liftoff settling time, x, PID", 0.100, "s", "ms",
@@ -100,16 +104,16 @@ PUBLISHED: tuple[Published, ...] = (
               reason=("k1, k2 of eq (34) belong to the paper's normalised model; " + _LIFTOFF_REASON)),
     Published("002-fluct-z-pid", "002", "one-sided fluctuation z at 5000 r/min, PID",
               0.08 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 8(b) (8 % of gap)",
-              "speed", "PID", ("one_sided_fluctuation_z",), reason=_FLUCT_REASON),
+              "speed", "PID", ("one_sided_fluctuation_z",), reason=_FLUCT_PID_REASON),
     Published("002-fluct-x-pid", "002", "one-sided fluctuation x at 5000 r/min, PID",
               0.06 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 8(b) (6 % of gap)",
-              "speed", "PID", ("one_sided_fluctuation_x",), reason=_FLUCT_REASON),
+              "speed", "PID", ("one_sided_fluctuation_x",), reason=_FLUCT_PID_REASON),
     Published("002-fluct-z-vssvs", "002", "one-sided fluctuation z at 5000 r/min, VSSVS",
               0.06 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 9(b) (6 % of gap)",
-              "speed", "VSSVS", ("one_sided_fluctuation_z",), reason=_FLUCT_REASON),
+              "speed", "VSSVS", ("one_sided_fluctuation_z",), reason=_FLUCT_VSSVS_REASON),
     Published("002-fluct-x-vssvs", "002", "one-sided fluctuation x at 5000 r/min, VSSVS",
               0.02 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 9(b) (2 % of gap)",
-              "speed", "VSSVS", ("one_sided_fluctuation_x",), reason=_FLUCT_REASON),
+              "speed", "VSSVS", ("one_sided_fluctuation_x",), reason=_FLUCT_VSSVS_REASON),
     Published("000-eq9", "000", "static levitation stiffness K", None, "N/m", "N/m",
               "paper 000 eq (9), Fig. 2", "stiffness", None, ("stiffness_sim",),
               ("stiffness_eq9",),
