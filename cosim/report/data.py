@@ -64,6 +64,23 @@ def _number(value) -> float | None:
     return None
 
 
+def _register_metric_modules(run: dict, problems: list) -> None:
+    """Import the modules that define the run's scenario-specific metrics (``function =
+    "cosim.maglev_metrics:..."``), so their units and definitions are known to the report."""
+    from cosim import metrics as M
+    from cosim.errors import ConfigurationError
+
+    table = (run.get("scenario") or {}).get("metrics") or {}
+    for name, entry in table.items():
+        for options in entry if isinstance(entry, list) else [entry]:
+            function = options.get("function") if isinstance(options, dict) else None
+            if function:
+                try:
+                    M.load_definition(name, function)
+                except ConfigurationError as exc:
+                    problems.append(str(exc))
+
+
 @dataclass
 class RunData:
     """One run folder: run.json, metrics.json and (lazily) the time series.
@@ -109,6 +126,7 @@ class RunData:
             folder = None
         run_id = str(run.get("run_id") or summary.get("run_id")
                      or (folder.name if folder else "?"))
+        _register_metric_modules(run, problems)
         if not metrics and summary:
             metrics = {k: _number(_to_float(v)) for k, v in summary.items()
                        if k not in ("run_id", "status", "error", "duration", "row_hash")}
