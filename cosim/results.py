@@ -1,4 +1,4 @@
-"""Run folders: writing and reading the results contract (``.notes/COMMON.md``, DESIGN.md 9).
+"""Run folders: writing and reading the results format (DESIGN.md section 9).
 
 A run folder holds
 
@@ -11,6 +11,11 @@ A run folder holds
 Every file is written to a temporary file in the same folder and moved into place with
 ``os.replace``; an old ``run.json`` is removed before anything else is written and the new one is
 written last, so a folder whose ``run.json`` says ``ok`` is complete.
+
+A batch folder (``cosim batch``) holds one run folder per row (named by run_id), ``summary.csv``
+(run_id, status, error, duration, row_hash, then every metric column), ``batch.json`` (CSV path,
+start and end, versions, rows) and the report's ``index.html``. Metric names, units and
+definitions come from :mod:`cosim.metrics`.
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The AMB experiments of paper 002 section 5 as scenarios (liftoff, 5000 r/min), and the
 master checked against a hand-written fmpy loop of the same closed loop.
 
-Needs the amb3dof plant FMU (gcc) and the controllers; skipped with the reason otherwise.
+Needs the amb3dof plant FMU (gcc) and the controllers.
 Measured values (settling times, fluctuations) are printed by ``cosim run scenarios/<file>``;
 what is asserted here are properties with an independent reference: the recorded data itself
 (the metric definitions re-evaluated by hand), the auxiliary bearing geometry, the law's bound
@@ -17,33 +17,16 @@ import numpy as np
 import pytest
 
 from cosim import results
-from cosim.errors import CosimError
+from cosim.fmu_build import build_fmu
+from cosim.scenario import run_scenario
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BAND = 10e-6
 
 
-def _plant():
-    try:
-        from cosim.fmu_build import build_fmu
-        return build_fmu("amb3dof")
-    except (ImportError, CosimError, OSError) as exc:
-        pytest.skip(f"amb3dof FMU not available: {exc}")
-
-
-def _controllers():
-    try:
-        from cosim.controllers.pid import DecentralizedPID  # noqa: F401
-        from cosim.controllers.vssvs import VSSVS  # noqa: F401
-    except ImportError as exc:
-        pytest.skip(f"AMB controllers not available: {exc}")
-
-
 @pytest.fixture(scope="module")
 def amb():
-    _plant()
-    _controllers()
-    from cosim.scenario import run_scenario
+    build_fmu("amb3dof")
     return run_scenario
 
 

@@ -334,8 +334,6 @@ def test_plant_fmu_swapped_by_a_cell_relative_to_the_csv(tmp_path):
 
     from cosim.fmu_build import build_fmu
     scenario = Path(__file__).parent.parent / "scenarios" / "amb_liftoff_pid.toml"
-    if not scenario.is_file():
-        pytest.skip("scenarios/amb_liftoff_pid.toml not written yet")
     shutil.copy(build_fmu("amb3dof"), tmp_path / "vendor.fmu")
     csv_path = write_csv(tmp_path / "swap.csv",
                          ["run_id", "scenario", "slaves.plant.fmu", "experiment.stop_time"],

@@ -10,14 +10,13 @@ import subprocess
 import sys
 import time
 
+import distributed
 import pandas as pd
 import pytest
 
 from cosim.batch import run_batch
 from cosim.results import read_timeseries
 from tests.test_batch import GOOD_HEADER, GOOD_ROWS, SCENARIO, TOY, summary, write_csv
-
-distributed = pytest.importorskip("distributed")
 
 
 @pytest.fixture(scope="module")
@@ -101,8 +100,6 @@ def test_cluster_runs_plant_fmu_rows_like_the_pool(tmp_path, cluster):
     results (and run.json's FMU record, mapped back to the client's path) equal the pool's."""
     from pathlib import Path
     scenario = Path(__file__).parent.parent / "scenarios" / "amb_liftoff_pid.toml"
-    if not scenario.is_file():
-        pytest.skip("scenarios/amb_liftoff_pid.toml not written yet")
     csv_path = write_csv(tmp_path / "fmu.csv", ["run_id", "scenario", "experiment.stop_time",
                                                  "plant.x0"],
                          [["a", str(scenario), "5 ms", ""], ["b", str(scenario), "5 ms", "0.1 mm"]])

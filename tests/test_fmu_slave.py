@@ -1,13 +1,14 @@
-"""FmuSlave over real FMUs: the FMI 2.0 plant built by cosim.fmu_build (skipped if the toolchain
-is not available) and an FMI 3.0 Co-Simulation FMU built here with pythonfmu3 (skipped if
-pythonfmu3 cannot build one). The FMI 3.0 model is a discrete-time recurrence, so the results are
-compared with its closed form."""
+"""FmuSlave over real FMUs: the FMI 2.0 plant built by cosim.fmu_build and an FMI 3.0
+Co-Simulation FMU built here with pythonfmu3. The FMI 3.0 model is a discrete-time recurrence,
+so the results are compared with its closed form."""
 import shutil
 import subprocess
 
 import numpy as np
 import pytest
+import pythonfmu3
 
+from cosim import fmu_build
 from cosim.algorithm import GaussSeidel
 from cosim.errors import ConfigurationError
 from cosim.execution import Execution
@@ -15,6 +16,7 @@ from cosim.manipulators import Event, SetValue
 from cosim.observers import Recorder
 from cosim.slaves.fmu_slave import FmuSlave
 from cosim.slaves.python_slave import Param, Port, PythonSlave
+from tests.fixtures.fmus import strip_co_simulation
 
 OSC3 = '''
 from pythonfmu3 import Fmi3Slave, Fmi3Causality, Fmi3Variability, Fmi3Status, Float64
@@ -58,27 +60,22 @@ class Osc3(Fmi3Slave):
 
 @pytest.fixture(scope="session")
 def osc3(tmp_path_factory):
-    pytest.importorskip("pythonfmu3")
     exe = shutil.which("pythonfmu3")
-    if exe is None:
-        pytest.skip("pythonfmu3 command not found")
+    assert exe is not None, \
+        f"pythonfmu3 {pythonfmu3.__version__} is installed but its command is not found"
     folder = tmp_path_factory.mktemp("osc3")
     (folder / "Osc3.py").write_text(OSC3)
     done = subprocess.run([exe, "build", "-f", "Osc3.py", "-d", str(folder)], cwd=folder,
                           capture_output=True, text=True, timeout=120)
     fmu = folder / "Osc3.fmu"
-    if done.returncode or not fmu.exists():
-        pytest.skip(f"pythonfmu3 could not build an FMI 3.0 FMU: {done.stderr[-500:]}")
+    assert done.returncode == 0 and fmu.exists(), \
+        f"pythonfmu3 could not build an FMI 3.0 FMU: {done.stderr[-500:]}"
     return fmu
 
 
 @pytest.fixture(scope="session")
 def maglev():
-    fmu_build = pytest.importorskip("cosim.fmu_build")
-    try:
-        return fmu_build.build_fmu("hybrid_maglev")
-    except Exception as exc:  # noqa: BLE001 - no compiler, sources missing, ...
-        pytest.skip(f"cannot build hybrid_maglev: {exc}")
+    return fmu_build.build_fmu("hybrid_maglev")
 
 
 class Gain(PythonSlave):
@@ -219,27 +216,11 @@ def test_fmi2_state_round_trip(maglev):
         s.terminate()               # safe twice
 
 
-def _strip_co_simulation(fmu, out):
-    """A copy of ``fmu`` whose modelDescription offers Model Exchange only."""
-    import zipfile
-    src = zipfile.ZipFile(fmu)
-    xml = src.read("modelDescription.xml").decode()
-    start = xml.index("<CoSimulation")
-    end = xml.index(">", xml.index("</CoSimulation>") if "</CoSimulation>" in xml else start) + 1
-    with zipfile.ZipFile(out, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                data = (xml[:start] + xml[end:]).encode()
-            dst.writestr(item, data)
-    return out
-
-
 def test_model_exchange_only_needs_the_me_slave(tmp_path, maglev):
     from cosim.slaves.fmu_slave import open_fmu
     from cosim.slaves.me_slave import ModelExchangeSlave
 
-    me_only = _strip_co_simulation(maglev, tmp_path / "me_only.fmu")
+    me_only = strip_co_simulation(maglev, tmp_path / "me_only.fmu")
     with pytest.raises(ConfigurationError, match="no Co-Simulation interface.*open_fmu"):
         FmuSlave(me_only)
     assert isinstance(open_fmu(me_only), ModelExchangeSlave)
@@ -253,7 +234,7 @@ def test_model_exchange_slave_matches_co_simulation(tmp_path, maglev):
     of the motion."""
     from cosim.slaves.me_slave import ModelExchangeSlave
 
-    me_only = _strip_co_simulation(maglev, tmp_path / "me_only.fmu")
+    me_only = strip_co_simulation(maglev, tmp_path / "me_only.fmu")
     runs = []
     for slave in (ModelExchangeSlave(me_only, rtol=1e-10), FmuSlave(maglev)):
         slave.instantiate(0.0, {"delta_init": 0.0101, "rtol": 1e-10})
@@ -284,11 +265,7 @@ def test_missing_and_broken_files(tmp_path):
 
 @pytest.fixture(scope="session")
 def amb3dof():
-    fmu_build = pytest.importorskip("cosim.fmu_build")
-    try:
-        return fmu_build.build_fmu("amb3dof")
-    except Exception as exc:  # noqa: BLE001
-        pytest.skip(f"cannot build amb3dof: {exc}")
+    return fmu_build.build_fmu("amb3dof")
 
 
 def test_amb3dof_runs_in_an_execution_with_a_time_event(amb3dof):

@@ -43,8 +43,6 @@ def cache(tmp_path_factory):
 
 
 def _plant(name: str, cache) -> str:
-    if not (FMUS / name / "model.c").is_file():
-        pytest.skip(f"plant folder fmus/{name}/ (model.c) does not exist yet")
     return str(fmu_build.build_fmu(name))
 
 

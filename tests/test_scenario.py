@@ -15,7 +15,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cosim import results
-from cosim.errors import ConfigurationError, CosimError, SlaveError
+from cosim.errors import ConfigurationError, SlaveError
+from cosim.fmu_build import build_fmu
 from cosim.scenario import load_scenario, run_resolved, run_scenario, si_value
 from cosim.slaves.python_slave import Param, Port, PythonSlave
 
@@ -442,13 +443,7 @@ variables = ["plant.i"]
 
 
 def test_maglev_scenarios_fit_the_format(tmp_path):
-    try:
-        from cosim.fmu_build import build_fmu
-        build_fmu("hybrid_maglev")
-        import cosim.controllers.track  # noqa: F401
-        import cosim.controllers.zero_power  # noqa: F401
-    except (ImportError, CosimError, OSError) as exc:
-        pytest.skip(f"maglev plant or controllers not available: {exc}")
+    build_fmu("hybrid_maglev")
     path = write(tmp_path, MAGLEV, "maglev.toml")
     sc = load_scenario(path, {"plant.Hc": "0.8 MA/m", "track.V": "100 km/h"})
     p = sc.resolved["slaves"]["plant"]["parameters"]

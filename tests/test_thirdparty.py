@@ -9,7 +9,6 @@ the process that loads them and two of them do not share a process well, so ever
 loads one happens in its own ``cosim`` process.
 """
 import json
-import os
 import subprocess
 import sys
 import zipfile
@@ -21,12 +20,12 @@ import pytest
 
 from cosim.algorithm import GaussSeidel, Jacobi
 from cosim.controllers.pid import DecentralizedPID
-from cosim.errors import ConfigurationError
 from cosim.execution import Execution
 from cosim.fmu_build import build_fmu
 from cosim.observers import Recorder
 from cosim.slaves.fmu_slave import FmuSlave
 from cosim.thirdparty.check import check_fmu
+from tests.fixtures.fmus import strip_co_simulation
 
 ROOT = Path(__file__).resolve().parents[1]
 VENDOR = ROOT / "tests" / "thirdparty"
@@ -156,26 +155,12 @@ def test_exported_controller_declares_our_interface(fmi, tmp_path):
         assert theirs[v.name] == v.causality, v.name
 
 
-def _strip_co_simulation(fmu: Path, out: Path) -> Path:
-    src = zipfile.ZipFile(fmu)
-    xml = src.read("modelDescription.xml").decode()
-    start = xml.index("<CoSimulation")
-    end = xml.index("/>", start) + 2
-    with zipfile.ZipFile(out, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                data = (xml[:start] + xml[end:]).encode()
-            dst.writestr(item, data)
-    return out
-
-
 def test_model_exchange_only_plant_runs_the_liftoff(tmp_path):
     """amb3dof offered as Model Exchange only: the master integrates it with CVODE and the
     liftoff (release from the auxiliary bearing located by CVODE's root finding, then the
     closed-loop settling) follows the Co-Simulation run, whose integrator is the FMU's own
     Dormand-Prince, within 1e-6 of the 0.2 mm excursion; both at rtol 1e-10."""
-    me_only = _strip_co_simulation(build_fmu("amb3dof"), tmp_path / "amb3dof_me.fmu")
+    me_only = strip_co_simulation(build_fmu("amb3dof"), tmp_path / "amb3dof_me.fmu")
     me = _run(tmp_path / "me", f"slaves.plant.fmu={me_only}", "slaves.plant.rtol=1e-10",
               "plant.rtol=1e-10")
     cs = _run(tmp_path / "cs", "plant.rtol=1e-10")
@@ -190,7 +175,7 @@ def test_model_exchange_only_plant_runs_a_scenario(tmp_path):
     inputs jump, and the gap and current follow the Co-Simulation run (the FMU's own
     Dormand-Prince at rtol 1e-10) within 1e-6 of their excursion over 1 s of riding the
     300 km/h track."""
-    me_only = _strip_co_simulation(build_fmu("hybrid_maglev"), tmp_path / "maglev_me.fmu")
+    me_only = strip_co_simulation(build_fmu("hybrid_maglev"), tmp_path / "maglev_me.fmu")
     track = ROOT / "scenarios" / "maglev_track.toml"
     runs = {}
     for label, sets in (("me", [f"slaves.plant.fmu={me_only}", "slaves.plant.rtol=1e-10"]),
@@ -264,7 +249,6 @@ def test_check_refuses_hostile_archives(tmp_path):
 
 
 CRASHING_CONTROLLER = '''
-import os
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
 

@@ -1,4 +1,4 @@
-"""Reading run and batch folders (the results format of ``.notes/COMMON.md``) for the report.
+"""Reading run and batch folders (the results format of :mod:`cosim.results`) for the report.
 
 Nothing here trusts the folder: a missing or malformed file becomes a visible note on the page
 (``RunData.problems``), never an exception, so one broken run cannot hide the others.

@@ -13,13 +13,11 @@ Sources
 4. scipy.optimize (brentq, minimize_scalar) on eq (4)/(9): numerical roots and maxima.
 5. scipy.integrate.solve_ivp of the linear closed loop in the time domain: independent of the
    transfer functions behind ``exact_linear_response``.
-6. The hybrid_maglev plant FMU (fmus/hybrid_maglev), when it can be built.
+6. The hybrid_maglev plant FMU (fmus/hybrid_maglev).
 """
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,6 +26,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from cosim.controllers.track import SinusoidalTrack
 from cosim.design import hybrid as hy
+from cosim.fmu_build import build_fmu
 
 # Fig. 2 grid of source 1, sampled; ids readable in the test report.
 DESIGNS = [(dm, r) for dm in (0.005, 0.010, 0.020, 0.035, 0.050) for r in hy.FIG2_AREA_RATIOS]
@@ -355,13 +354,7 @@ def test_eq17_within_computed_tolerance(kp, kd, ki, tau_i, V):
 
 @pytest.fixture(scope="module")
 def hybrid_fmu():
-    """Path of the built hybrid_maglev FMU (source 6), or skip with the reason."""
-    root = Path(__file__).resolve().parents[2]
-    if importlib.util.find_spec("cosim.fmu_build") is None:
-        pytest.skip("cosim.fmu_build not present (FMU toolchain not written yet)")
-    if not (root / "fmus" / "hybrid_maglev" / "model.c").exists():
-        pytest.skip("fmus/hybrid_maglev/model.c not present")
-    from cosim.fmu_build import build_fmu
+    """Path of the built hybrid_maglev FMU (source 6)."""
     return build_fmu("hybrid_maglev")
 
 

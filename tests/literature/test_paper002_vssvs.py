@@ -18,6 +18,7 @@ printed digit (``cosim.design.vssvs.paper_design``). u0 is not printed and does 
 import numpy as np
 import pytest
 
+from cosim.design.linearize import linearize_fmu
 from cosim.design.vssvs import PAPER_K1, PAPER_K2, paper_design
 
 #: (id, (row, column), printed value [1]); tolerance: half a unit of the 4th printed decimal,
@@ -59,12 +60,7 @@ def test_design_steps_hold_for_the_printed_design(design, claim):
 
 @pytest.fixture(scope="module")
 def linearization():
-    from cosim.errors import CosimError
-    from cosim.design.linearize import linearize_fmu
-    try:
-        return linearize_fmu("amb3dof")
-    except (ImportError, CosimError) as exc:
-        pytest.skip(f"amb3dof FMU not available for linearisation: {exc}")
+    return linearize_fmu("amb3dof")
 
 
 #: (id, axis index, which matrix, value [4]). Tolerance 3 %: the paper reads the slopes off
