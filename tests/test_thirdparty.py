@@ -249,11 +249,15 @@ def test_check_refuses_hostile_archives(tmp_path):
 
 
 CRASHING_CONTROLLER = '''
+import os
+import signal
+
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
 
 class Crasher(Fmi2Slave):
-    """A controller FMU that kills its host process on the first step."""
+    """A controller FMU that takes its host process down on the first step, as a crashing
+    native FMU would (SIGKILL: nothing in the process can catch it)."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -265,12 +269,12 @@ class Crasher(Fmi2Slave):
             self.register_variable(Real(name, causality=causality))
 
     def do_step(self, current_time, step_size):
-        os.abort()
+        os.kill(os.getpid(), signal.SIGKILL)
 '''
 
 
 def test_check_survives_a_crashing_fmu(tmp_path):
-    """A controller FMU that aborts its process in doStep: the checker reports the crash as the
+    """A controller FMU that kills its process in doStep: the checker reports the crash as the
     smoke test's verdict and goes on (the smoke test runs in a child process)."""
     script = tmp_path / "crasher.py"
     script.write_text(CRASHING_CONTROLLER)
