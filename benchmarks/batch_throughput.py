@@ -64,7 +64,11 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     scenario = a.scenario or TOY
     overrides = dict(TOY_OVERRIDES) if a.scenario is None else {}
-    overrides.update(kv.split("=", 1) for kv in a.set)
+    for kv in a.set:
+        key, sep, value = kv.partition("=")
+        if not sep or not key:
+            ap.error(f"--set {kv!r}: expected KEY=VALUE")
+        overrides[key] = value
     with tempfile.TemporaryDirectory(prefix="cosim-bench-") as tmp:
         tmp = Path(tmp)
         csv_path = write_batch(tmp, scenario, overrides, a.rows)

@@ -22,6 +22,9 @@ of every FMU file it uses and of the source file of each Python slave's module. 
 rows whose run.json says ``ok`` with the same hash (unless ``rerun=True``); since run.json is
 written last, a batch killed at any moment (even SIGKILL) resumes without recomputing a finished
 row and without reading a half-written file. Rows that failed or timed out are run again.
+
+A row runs the FMUs and Python modules it names; the trust policy for batch CSVs is in
+:mod:`cosim.batch_csv`.
 """
 from __future__ import annotations
 

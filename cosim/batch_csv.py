@@ -11,13 +11,23 @@ is one run::
 
 An empty cell keeps the scenario's value; a number is SI; a number with a unit ("0.2 mm",
 "5000 r/min") is converted by the scenario loader against the variable's declared unit. Text
-is accepted only in columns that name text (``slaves.<name>.fmu``/``python``,
+is accepted only in columns that name text (``slaves.<name>.fmu``/``python``/``map.<ours>``,
 ``experiment.algorithm``, ``events.<e>.when``).
 
 CSV files are untrusted input: every problem of a single row is recorded on that row
-(``BatchRow.errors``) so that the other rows still run; only a file that cannot be read as a
-whole (not UTF-8, broken quoting, NUL bytes), lacks the ``run_id``/``scenario`` columns, repeats
-a column or repeats a run_id fails up front with ``ConfigurationError``.
+(``BatchRow.errors``, each naming the column and the reason) so that the other rows still run;
+only a file that cannot be read as a whole (not UTF-8, broken quoting, NUL bytes), lacks the
+``run_id``/``scenario`` columns, repeats a column or repeats a run_id fails up front with
+``ConfigurationError``.
+
+Trust. The checks protect against malformed files, not against hostile ones: a row runs the code
+it names. ``slaves.<s>.fmu`` loads an FMU's native binary, ``slaves.<s>.python`` imports a
+module from the Python path (its top-level code runs while the row is resolved, in the batch
+process). An allowlist of Python modules would not change that as long as any FMU path is
+accepted, so the policy is that of a script: run a batch CSV, and the scenarios and FMUs it
+names, only from a source you would run a script from. What a cell's text can never do is
+inject code: cells are parsed as numbers, units or names and never evaluated, and a ``python``
+cell must be a plain ``package.module:Class`` (no relative import, no file path).
 """
 from __future__ import annotations
 
@@ -41,6 +51,8 @@ _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
 _NON_FINITE = re.compile(r"[+-]?(?:nan|inf(?:inity)?)(?![A-Za-z0-9_])", re.IGNORECASE)
 _RUN_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+=-]{0,127}")
 _OVERRIDE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)+")
+_PYTHON_TARGET = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*"
+                            r":[A-Za-z_][A-Za-z0-9_]*")
 
 
 class CellError(ValueError):
@@ -141,8 +153,11 @@ def valid_run_id(run_id: str) -> bool:
 
 
 def column_accepts_text(column: str) -> bool:
-    """Whether an override column may hold text (a file, a class, a name) instead of a number."""
-    return column.rsplit(".", 1)[-1] in TEXT_KEYS
+    """Whether an override column may hold text (a file, a class, a name, or the FMU variable
+    an entry ``slaves.<name>.map.<ours>`` of a variable map points to) instead of a number."""
+    parts = column.split(".")
+    return parts[-1] in TEXT_KEYS or (len(parts) == 4 and parts[0] == "slaves"
+                                      and parts[2] == "map")
 
 
 def parse_row(line: int, header: list[str], cells: list[str]) -> BatchRow:
@@ -173,6 +188,11 @@ def parse_row(line: int, header: list[str], cells: list[str]) -> BatchRow:
         if cell.kind == "text" and not column_accepts_text(column):
             row.errors.append(f"column {column!r}: expected a number, optionally with a unit "
                               f"(e.g. '0.2 mm'), got {cell.value!r}")
+            continue
+        if column.rsplit(".", 1)[-1] == "python" and not (
+                cell.kind == "text" and _PYTHON_TARGET.fullmatch(cell.value)):
+            row.errors.append(f"column {column!r}: expected a Python slave class as "
+                              f"'package.module:Class', got {cell.value!r}")
             continue
         row.overrides[column] = cell.override
     return row

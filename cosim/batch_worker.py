@@ -288,8 +288,9 @@ def run_remote_row(job: dict, fmu_blobs: dict[str, bytes], timeout: float | None
         return {"run_json": run_json, "files": files}
 
 
-#: Limit (s) on starting Python and importing the simulator in a Dask row's subprocess; the
-#: row's own timeout counts from when the subprocess is ready to run.
+#: Longest start-up (s) of a Dask row's subprocess (Python and the simulator's imports) that is
+#: not charged to the row: its timeout counts from when the subprocess reports ready, or from
+#: this limit if it never does.
 STARTUP_LIMIT = 300.0
 _READY = b"R"
 

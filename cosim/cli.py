@@ -2,10 +2,12 @@
 
     cosim fmu build [NAME]              compile fmus/NAME (all plants if omitted), print the .fmu path
     cosim fmu info PATH|NAME            variables with causality, unit and start value
-    cosim fmu check PATH --as ROLE      can this FMU stand in for our plant or controller?
-    cosim fmu export-controller MODULE:CLASS --out DIR
-    cosim run SCENARIO [--set key=value]... [--out DIR]
+    cosim fmu check PATH --as ROLE [--map OURS=THEIRS]...
+                                        can this FMU stand in for our plant or controller?
+    cosim fmu export-controller MODULE:CLASS --out DIR [--fmi 2|3]
+    cosim run SCENARIO [--set key=value]... [--out DIR] [--no-report]
     cosim batch BATCH.csv [--out DIR] [--workers N] [--scheduler ADDRESS] [--timeout S] [--rerun]
+                          [--no-report]
     cosim report DIR
     cosim design vssvs --paper | --plant NAME [--axis x]
     cosim linearize NAME|PATH [--set key=value]... [--axis x]

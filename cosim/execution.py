@@ -113,7 +113,8 @@ class Result:
 
 @dataclass
 class _Plan:
-    """Everything resolved before the run: the value bus, per-slave stages, events."""
+    """Everything resolved before the run: the value bus (``bus``, ``slot`` by qualified name,
+    ``names``), the stepping ``order``, one ``_Stage`` per slave, the recorders set up."""
 
     bus: np.ndarray
     slot: dict
@@ -273,9 +274,7 @@ class Execution:
         return event
 
     def _dry_lookup(self, name: str):
-        _, var = self.system.resolve(name)
-        scale = unit_scale(var)
-        return np.zeros(1), 0, 1.0 if scale is None else scale, var.unit
+        return (np.zeros(1), 0) + _scale_and_unit(self.system, name)
 
     # -- running ------------------------------------------------------------------------------
 
@@ -493,6 +492,13 @@ class Execution:
                       recordings=frames)
 
 
+def _scale_and_unit(system: System, name: str) -> tuple[float, str]:
+    """SI scale (1 if unknown) and declared unit of ``"slave.variable"``, for conditions."""
+    _, var = system.resolve(name)
+    scale = unit_scale(var)
+    return 1.0 if scale is None else scale, var.unit
+
+
 def _blame(ordered, k: int, t: float) -> None:
     """Raise a SlaveError for the first slave (in stepping order) stepped at base step ``k``
     whose values are no longer finite: the origin, not the slaves its NaN flowed into."""
@@ -634,16 +640,24 @@ def _plain_python(slave) -> bool:
             and type(slave).set_real is PythonSlave.set_real)
 
 
+def _plain_view(slave, refs: np.ndarray) -> np.ndarray | None:
+    """For a plain PythonSlave whose ``refs`` are contiguous, a view of them in its ``values``
+    (bound once: a PythonSlave keeps its ``values`` array for the whole run); else None."""
+    if _plain_python(slave):
+        span = _contiguous(refs)
+        if span:
+            return slave.values[span[0]:span[1]]
+    return None
+
+
 def _reader(slave, refs: np.ndarray):
     """A function returning the current values of ``refs`` (possibly a reused buffer)."""
     if hasattr(slave, "real_reader"):
         return slave.real_reader(refs)
+    view = _plain_view(slave, refs)
+    if view is not None:
+        return lambda: view
     if _plain_python(slave):
-        span = _contiguous(refs)
-        if span:
-            # A view bound once: PythonSlave keeps its ``values`` array for the whole run.
-            view = slave.values[span[0]:span[1]]
-            return lambda: view
         buf = np.zeros(len(refs))
         return lambda: slave.values.take(refs, out=buf)
     return lambda: np.asarray(slave.get_real(refs), dtype=float)
@@ -653,16 +667,11 @@ def _writer(slave, refs: np.ndarray):
     """A function setting the inputs ``refs`` to an array of values."""
     if hasattr(slave, "real_writer"):
         return slave.real_writer(refs)
+    view = _plain_view(slave, refs)
+    if view is not None:
+        copyto = np.copyto
+        return lambda values: copyto(view, values)
     if _plain_python(slave):
-        span = _contiguous(refs)
-        if span:
-            view = slave.values[span[0]:span[1]]
-            copyto = np.copyto
-
-            def write(values):
-                copyto(view, values)
-            return write
-
         def write_indexed(values):
             slave.values[refs] = values
         return write_indexed
@@ -689,9 +698,7 @@ class _Manipulator:
         self.ramps: list = []
 
     def _lookup(self, name):
-        _, var = self.system.resolve(name)
-        scale = unit_scale(var)
-        return self.plan.bus, self.plan.slot[name], 1.0 if scale is None else scale, var.unit
+        return (self.plan.bus, self.plan.slot[name]) + _scale_and_unit(self.system, name)
 
     @property
     def busy(self) -> bool:
@@ -725,7 +732,7 @@ class _Manipulator:
         return self.busy
 
     def _fire(self, event, target, spec, tick: int) -> None:
-        self.fired.append(FiredEvent(event, (tick) / TICKS_PER_SECOND, tick))
+        self.fired.append(FiredEvent(event, tick / TICKS_PER_SECOND, tick))
         # A later event on the same target replaces a ramp still running on it.
         self.ramps = [r for r in self.ramps if r[4].key != target.key]
         if spec[0] == "set":
@@ -735,8 +742,8 @@ class _Manipulator:
 
 
 class _Target:
-    """Where an event writes: the slave's set_real (so a Python slave sees parameter changes)
-    and the bus slot, if the value is observed."""
+    """Where an event writes: the slave (through its fast accessor, since a ramp writes every
+    step) and the bus slot, so conditions and recorders see the value at once."""
 
     def __init__(self, entry, var, plan: _Plan):
         self.key = (entry.index, var.ref)
@@ -744,17 +751,18 @@ class _Target:
         self.refs = np.array([var.ref], dtype=np.int64)
         self.value = np.zeros(1)
         self.bus = plan.bus
-        self.slot = plan.slot.get(f"{entry.name}.{var.name}")
-        # Inputs through the fast accessor (a ramp writes every step); parameters through
-        # set_real, so that a Python slave refreshes ``self.p``.
-        self._set = _writer(self.slave, self.refs) if var.causality == "input" else \
-            (lambda values: self.slave.set_real(self.refs, values))
+        # Every event target has a bus slot (Execution._plan adds them).
+        self.slot = plan.slot[f"{entry.name}.{var.name}"]
+        # A Python slave's parameters go through set_real, which refreshes ``self.p``.
+        if var.causality == "parameter" and isinstance(self.slave, PythonSlave):
+            self._set = lambda values: self.slave.set_real(self.refs, values)
+        else:
+            self._set = _writer(self.slave, self.refs)
 
     def write(self, raw: float) -> None:
         self.value[0] = raw
         self._set(self.value)
-        if self.slot is not None:
-            self.bus[self.slot] = raw
+        self.bus[self.slot] = raw
 
     def read(self) -> float:
         return float(np.asarray(self.slave.get_real(self.refs))[0])

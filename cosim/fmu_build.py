@@ -29,7 +29,7 @@ from xml.sax.saxutils import quoteattr
 
 from cosim.errors import CosimError
 
-__all__ = ["build_fmu", "build_all", "fmu_path", "format_fmu_info", "plant_names",
+__all__ = ["build_fmu", "build_all", "format_fmu_info", "plant_names",
            "source_root", "cache_dir", "read_model_json"]
 
 #: Bumped when the generated XML or the compile flags change in a way the file hash misses.
@@ -213,7 +213,7 @@ def model_description_xml(desc: dict) -> str:
            f'generationTool="cosim.fmu_build {BUILD_SCRIPT_VERSION}" '
            f'variableNamingConvention="structured" '
            f'numberOfEventIndicators="{desc["n_event_indicators"]}">',
-           f'  <ModelExchange modelIdentifier="{ident}" completedIntegratorStepNotNeeded="true" '
+           f'  <ModelExchange modelIdentifier="{ident}" completedIntegratorStepNotNeeded="false" '
            f'{caps}/>',
            f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
            f'{caps}/>']
@@ -336,11 +336,6 @@ def build_fmu(name: str, force: bool = False, root: str | os.PathLike | None = N
 def build_all(force: bool = False, root: str | os.PathLike | None = None) -> list[Path]:
     """Build every plant folder under the source root; returns the FMU paths in name order."""
     return [build_fmu(n, force=force, root=root) for n in plant_names(root)]
-
-
-def fmu_path(name: str) -> Path:
-    """Path of the built FMU of plant ``name``, building it on first use."""
-    return build_fmu(name)
 
 
 def format_fmu_info(path_or_name: str | os.PathLike) -> str:

@@ -19,13 +19,14 @@ Every value is SI (the unit is in ``unit``); ``display_unit`` is how the report 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 #: Air gap of the paper 002 rig (Table 1), m; the fluctuations of section 5 are quoted as
 #: percentages of it (8 %, 6 %, 6 %, 2 %).
 PAPER_002_AIR_GAP = 0.5e-3
 #: Rotor speed of the fluctuation experiments of paper 002 section 5 (5000 r/min), rad/s.
-PAPER_002_SPEED = 5000.0 * 2.0 * 3.141592653589793 / 60.0
+PAPER_002_SPEED = 5000.0 * 2.0 * math.pi / 60.0
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,17 @@ _FLUCT_VSSVS_REASON = ("a prediction with the PID-calibrated disturbances; our V
                        "from eq (34) (its k1 + k2 read in SI is unstable at 10 kHz sampling), so "
                        "only the PID/VSSVS ordering is comparable")
 
+def _fluctuation(axis: str, controller: str, percent: float, figure: str,
+                 reason: str) -> Published:
+    """One-sided fluctuation at 5000 r/min of paper 002 section 5, which prints it as a
+    percentage of the air gap (the um values beside it are those percentages, rounded)."""
+    return Published(f"002-fluct-{axis}-{controller.lower()}", "002",
+                     f"one-sided fluctuation {axis} at 5000 r/min, {controller}",
+                     percent / 100.0 * PAPER_002_AIR_GAP, "m", "um",
+                     f"paper 002 section 5, Fig. {figure} ({percent:g} % of gap)", "speed",
+                     controller, (f"one_sided_fluctuation_{axis}",), reason=reason)
+
+
 PUBLISHED: tuple[Published, ...] = (
     Published("002-liftoff-pid", "002", "liftoff settling time, x, PID", 0.100, "s", "ms",
               "paper 002 section 5, Fig. 8(a)", "liftoff", "PID",
@@ -102,18 +114,10 @@ PUBLISHED: tuple[Published, ...] = (
               "paper 002 section 5, Fig. 9(a)", "liftoff", "VSSVS",
               ("settling_time_x", "settling_time"),
               reason=("k1, k2 of eq (34) belong to the paper's normalised model; " + _LIFTOFF_REASON)),
-    Published("002-fluct-z-pid", "002", "one-sided fluctuation z at 5000 r/min, PID",
-              0.08 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 8(b) (8 % of gap)",
-              "speed", "PID", ("one_sided_fluctuation_z",), reason=_FLUCT_PID_REASON),
-    Published("002-fluct-x-pid", "002", "one-sided fluctuation x at 5000 r/min, PID",
-              0.06 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 8(b) (6 % of gap)",
-              "speed", "PID", ("one_sided_fluctuation_x",), reason=_FLUCT_PID_REASON),
-    Published("002-fluct-z-vssvs", "002", "one-sided fluctuation z at 5000 r/min, VSSVS",
-              0.06 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 9(b) (6 % of gap)",
-              "speed", "VSSVS", ("one_sided_fluctuation_z",), reason=_FLUCT_VSSVS_REASON),
-    Published("002-fluct-x-vssvs", "002", "one-sided fluctuation x at 5000 r/min, VSSVS",
-              0.02 * PAPER_002_AIR_GAP, "m", "um", "paper 002 section 5, Fig. 9(b) (2 % of gap)",
-              "speed", "VSSVS", ("one_sided_fluctuation_x",), reason=_FLUCT_VSSVS_REASON),
+    _fluctuation("z", "PID", 8, "8(b)", _FLUCT_PID_REASON),
+    _fluctuation("x", "PID", 6, "8(b)", _FLUCT_PID_REASON),
+    _fluctuation("z", "VSSVS", 6, "9(b)", _FLUCT_VSSVS_REASON),
+    _fluctuation("x", "VSSVS", 2, "9(b)", _FLUCT_VSSVS_REASON),
     Published("000-eq9", "000", "static levitation stiffness K", None, "N/m", "N/m",
               "paper 000 eq (9), Fig. 2", "stiffness", None, ("stiffness_sim",),
               ("stiffness_eq9",),

@@ -139,6 +139,12 @@ def _closed_forms(m: H.HybridMagnet, M: float, p: dict, c: dict) -> dict:
             "stable_linear": float(np.all(poles.real < 0.0))}
 
 
+def _at_operating_point(m: H.HybridMagnet, c: dict) -> bool:
+    """Whether the controller's preset gap ``delta_e`` is the plant's ``delta0``, the point
+    ``(delta0, i = 0)`` at which every closed form here is linearised."""
+    return abs(c["delta_e"] - m.delta0) <= 1e-12 * m.delta0
+
+
 def _load_phases(scenario: dict, t_end: float, initial: float) -> list[tuple[float, float, float]]:
     """``(t_start, t_end, f_load)`` of the intervals of constant ``plant.f_load`` set by the
     scenario's timed events (``set``), in time order."""
@@ -176,13 +182,16 @@ def maglev_stiffness(df, scenario, *, average=0.05, settle_tolerance=1e-4):
 
     A phase counts as settled if the gap's spread (max - min) over its averaging window is at most
     ``settle_tolerance * |delta+ - delta-|`` and the magnet is clear of the track (gap > 0); if
-    any measured phase is not, ``stable_sim = 0`` and the simulated values are ``None``
-    (the run is kept: with kp below ``kp_critical`` eq (9) is negative and the loop unstable).
-    The closed forms (``stiffness_eq9`` etc.) are reported for every run.
+    any measured phase is not, or if the controller's ``delta_e`` is not the plant's
+    ``delta0`` (see the module docstring), ``stable_sim = 0`` and the simulated values are
+    ``None`` (the run is kept: with kp below ``kp_critical`` eq (9) is negative and the loop
+    unstable). The closed forms (``stiffness_eq9`` etc.) are reported for every run.
     """
     m, M, p, c = run_magnet(scenario)
     out = _closed_forms(m, M, p, c)
     out.update(stiffness_sim=None, stiffness_asymmetry=None, stable_sim=0.0)
+    if not _at_operating_point(m, c):
+        return out
     t = df["time"].to_numpy(float)
     gap = df["plant.delta"].to_numpy(float)
     phases = _load_phases(scenario, float(t[-1]), p.get("f_load", 0.0))
@@ -259,7 +268,8 @@ def maglev_track(df, scenario, *, steady_after=6.0):
       ``(delta0, 0)``; ``force_nonlinearity_taylor`` predicts it from the second-order term.
 
     ``stable_sim`` is 0 (and the simulated values ``None``) if in the window the magnet touched
-    the track or moved more than ``delta0`` from the operating point; the exact-linear values
+    the track or moved more than ``delta0`` from the operating point, or if the controller's
+    ``delta_e`` is not the plant's ``delta0``; the exact-linear values
     are ``None`` if the linear loop is unstable.
     ``transient_residual`` = exp(max Re(pole) * t_window_start) says how much of the slowest
     start-up mode the window can still contain (relative to its initial size).
@@ -296,7 +306,7 @@ def maglev_track(df, scenario, *, steady_after=6.0):
     cur = df["plant.i"].to_numpy(float)[sel]
     force = df["plant.force"].to_numpy(float)[sel]
     power = df["plant.power"].to_numpy(float)[sel]
-    if abs(c["delta_e"] - m.delta0) > 1e-12 * m.delta0:
+    if not _at_operating_point(m, c):
         return out
     poles = H.closed_loop_poles(M, H.displacement_stiffness(m), H.current_stiffness(m), kp, kd,
                                 ki, tau_i)

@@ -88,6 +88,7 @@ _TOKEN = re.compile(r"""\s*(?:
   | (?P<par>[()])
   | (?P<word>[^\W\d][\w.]*(?:[/^][\w^-]*)*)
   )""", re.VERBOSE)
+_VARIABLE = re.compile(r"[A-Za-z_]\w*\.[A-Za-z_]\w*")
 _OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge,
         "==": operator.eq, "!=": operator.ne}
 _MAX_CONDITION = 1000
@@ -196,7 +197,7 @@ class Condition:
             inner = self._operand()
             self._take("par", ")")
             return ("abs", inner)
-        if kind == "word" and "." in value and value not in ("and", "or", "not"):
+        if kind == "word" and _VARIABLE.fullmatch(value):
             return ("var", value)
         raise ConfigurationError(f"condition {self.text!r}: expected 'slave.variable', "
                                  f"abs(...) or a number, got {value!r}")
@@ -217,6 +218,13 @@ def _names(node):
     elif node[0] == "cmp":
         yield from _names(node[2])
         yield from _names(node[3])
+
+
+def _variable_of(node) -> str | None:
+    """The variable an operand reads (``plant.x`` or ``abs(plant.x)``), if it is one."""
+    while node[0] == "abs":
+        node = node[1]
+    return node[1] if node[0] == "var" else None
 
 
 def _compile(node, lookup):
@@ -243,18 +251,19 @@ def _compile(node, lookup):
         return lambda: a() or b()
     op = _OPS[node[1]]
     left, right = node[2], node[3]
-    # The common case "slave.var OP number": one array read and one comparison.
-    for var, num in ((left, right), (right, left)):
-        if var[0] == "var" and num[0] == "num" and num[2] is not None:
-            unit = lookup(var[1])[3]
+    for side, num in ((left, right), (right, left)):
+        name = _variable_of(side)
+        if name is not None and num[0] == "num" and num[2] is not None:
+            unit = lookup(name)[3]
             try:
                 dims = parse_unit(unit).dims
             except UnitError:
-                continue
+                continue   # an unreadable declared unit cannot be checked
             if dims != num[2]:
                 raise ConfigurationError(
-                    f"condition compares {var[1]!r} ({unit or 'dimensionless'}) with a value "
+                    f"condition compares {name!r} ({unit or 'dimensionless'}) with a value "
                     "of another dimension")
+    # The common case "slave.var OP number": one array read and one comparison.
     if left[0] == "var" and right[0] == "num":
         array, i, scale, _ = lookup(left[1])
         threshold = right[1] / scale

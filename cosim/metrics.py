@@ -409,9 +409,8 @@ def compute_metrics(df: pd.DataFrame, spec: Mapping[str, Mapping],
         opts = dict(opts)
         definition = load_definition(name, opts.pop("function", None))
         variables = list(opts.pop("variables", []))
-        window = opts.get("window") if definition.arity else None
-        if definition.arity:
-            opts.pop("window", None)
+        # Run metrics (arity 0) have no window: one given is reported as an unknown option.
+        window = opts.pop("window", None) if definition.arity else None
         bad = set(opts) - set(definition.options)
         if bad:
             raise ConfigurationError(unknown("option", sorted(bad)[0], f"metric {name!r}",

@@ -55,8 +55,10 @@ class Recorder(Observer):
         self.columns: list[str] = []
         self.units: dict[str, str] = {}
         self._rows = 0
-        self._times = np.zeros(0)
+        self._steps = np.zeros(0, dtype=np.int64)
         self._data = np.zeros((0, 0))
+        self._scales = np.zeros(0)
+        self._start = self._step = 0
 
     def variables(self) -> list[str] | None:
         return self._names
@@ -74,7 +76,7 @@ class Recorder(Observer):
         self._slots = np.asarray(slots, dtype=np.intp)
         self._every = every
         self._start, self._step = start_tick, step_ticks
-        self._ticks = np.zeros(capacity, dtype=np.int64)
+        self._steps = np.zeros(capacity, dtype=np.int64)
         self._data = np.zeros((capacity, len(columns)))
         self._rows = 0
 
@@ -87,14 +89,15 @@ class Recorder(Observer):
 
     def _record(self, k: int) -> None:
         row = self._rows
-        self._ticks[row] = k
+        self._steps[row] = k
         self._source.take(self._slots, out=self._data[row])
         self._rows = row + 1
 
     def dataframe(self) -> pd.DataFrame:
-        """Recorded rows as a DataFrame (see class docstring); times from integer ticks."""
+        """Recorded rows as a DataFrame (see class docstring); times t0 + k*h from integer
+        ticks of 1 ns (``cosim.execution.TICKS_PER_SECOND``)."""
         n = self._rows
-        times = (self._start + self._ticks[:n] * self._step) / 1e9
+        times = (self._start + self._steps[:n] * self._step) / 1e9
         df = pd.DataFrame(self._data[:n] * self._scales, columns=self.columns)
         df.insert(0, "time", times)
         df.attrs["units"] = dict(self.units)

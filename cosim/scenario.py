@@ -48,12 +48,20 @@ A scenario file::
     clearance = "0.25 mm"
 
 Overrides (``--set`` and batch CSV columns) are dotted paths with string or number values:
-``experiment.stop_time``, ``slaves.plant.fmu``, ``slaves.plant.parameters.x0`` or its shorthand
-``plant.x0``, ``slaves.plant.map.x`` (variable map of a swapped-in FMU), ``record.interval``, ``metrics.settling_time.band`` (``metrics.NAME.INDEX.OPTION``
-for one entry of an array of tables), ``events.<index|name>.at``
+``experiment.stop_time``, ``slaves.plant.parameters.x0`` or its shorthand ``plant.x0``,
+``slaves.plant.step``, ``slaves.plant.rtol``, ``record.interval``, ``metrics.settling_time.band``
+(``metrics.NAME.INDEX.OPTION`` for one entry of an array of tables), ``events.<index|name>.at``
 (also ``when``, ``to``, ``duration``, ``value``). An unknown key raises ``ConfigurationError``
-with the closest valid keys. Paths given by override are taken relative to the current folder
-(or ``override_base``).
+with the closest valid keys.
+
+Swapping a slave: ``slaves.S.fmu`` (or ``slaves.S.python``) replaces slave S before anything
+is resolved, and ``slaves.S.map.NAME = "their.name"`` adds one entry to its variable map (a
+third-party FMU's names under ours). Paths given by override are taken relative to the current
+folder (or ``override_base``). A swapped slave keeps the parameters it shares with the old one
+and drops the others into ``slaves.S.dropped_parameters``; recorded variables and metric
+variables it lacks are dropped as well and listed in ``resolved["dropped"]`` (``"record
+plant.contact"``, ``"metric settling_time of plant.z"``). Connections and events must still
+name variables it has.
 
 ``load_scenario`` returns a :class:`Scenario` whose ``resolved`` dict is plain JSON data, all SI,
 with FMU paths absolute: it is what a batch worker needs (``run_resolved``) and what the batch
@@ -199,37 +207,39 @@ class _Resolver:
     # -- structure ------------------------------------------------------------------------------
 
     def apply_structural_overrides(self, raw: dict, overrides: dict) -> None:
-        """Overrides that change which slaves exist (``slaves.S.fmu``/``python``) are applied
-        before resolution, since they decide which parameters are valid."""
+        """Overrides that change which slaves exist (``slaves.S.fmu``/``python``) and their
+        variable maps (``slaves.S.map.NAME``) are applied before resolution, since they decide
+        which names are valid. Swaps go first: a swapped slave loses the file's map (it named
+        the old FMU's variables), then the map overrides fill in the new one."""
         slaves = raw.get("slaves")
+        if not isinstance(slaves, dict):
+            return
+        swaps, maps = [], []
         for key, value in overrides.items():
             parts = key.split(".")
-            if len(parts) == 4 and parts[0] == "slaves" and parts[2] == "map" \
-                    and isinstance(slaves, dict) and isinstance(slaves.get(parts[1]), dict):
-                if _blank(value):
-                    continue
-                if not isinstance(value, str):
-                    raise ConfigurationError(f"override {key!r}: expected the FMU's variable "
-                                             f"name, got {value!r}")
-                slaves[parts[1]].setdefault("map", {})[parts[3]] = value
+            if len(parts) < 3 or parts[0] != "slaves" or _blank(value) \
+                    or not isinstance(slaves.get(parts[1]), dict):
                 continue
-            if len(parts) == 3 and parts[0] == "slaves" and parts[2] in ("fmu", "python") \
-                    and isinstance(slaves, dict) and isinstance(slaves.get(parts[1]), dict):
-                if _blank(value):
-                    continue
-                if not isinstance(value, str):
-                    raise ConfigurationError(f"override {key!r}: expected a text value, "
-                                             f"got {value!r}")
-                spec = slaves[parts[1]]
-                spec.pop("fmu", None)
-                spec.pop("python", None)
-                if parts[2] == "fmu" and not _is_builtin_name(value):
-                    p = Path(value)
-                    value = str(p if p.is_absolute() else self.override_base / p)
-                spec[parts[2]] = value
-                # Parameters of the old slave may not exist in the new one; the ones it does
-                # have are kept (same interface names, DESIGN.md section 5).
-                spec["_swapped"] = True
+            if len(parts) == 3 and parts[2] in ("fmu", "python"):
+                swaps.append((key, parts, value))
+            elif len(parts) == 4 and parts[2] == "map":
+                maps.append((key, parts, value))
+        for key, parts, value in swaps:
+            if not isinstance(value, str):
+                raise ConfigurationError(f"override {key!r}: expected a text value, got {value!r}")
+            spec = slaves[parts[1]]
+            for old in ("fmu", "python", "map"):
+                spec.pop(old, None)
+            if parts[2] == "fmu" and not _is_builtin_name(value):
+                p = Path(value)
+                value = str(p if p.is_absolute() else self.override_base / p)
+            spec[parts[2]] = value
+            spec["_swapped"] = True
+        for key, parts, value in maps:
+            if not isinstance(value, str):
+                raise ConfigurationError(f"override {key!r}: expected the FMU's variable name, "
+                                         f"got {value!r}")
+            slaves[parts[1]].setdefault("map", {})[parts[3]] = value
 
     def resolve(self, raw: dict) -> dict:
         if not isinstance(raw, dict):
@@ -297,6 +307,8 @@ class _Resolver:
         n = (out["stop_time"] - out["start"]) / out["step"]
         if n > 1e9:
             self.fail("experiment: more than 1e9 base steps; use a larger step")
+        # Loose enough for steps written in other units ("0.1 ms"); the Execution checks the
+        # exact grid in integer nanoseconds, this check names the file.
         if abs(n - round(n)) > 1e-6:
             self.fail(f"experiment: stop_time - start ({out['stop_time'] - out['start']:g} s) is "
                       f"not a whole number of base steps ({out['step']:g} s)")
@@ -361,19 +373,16 @@ class _Resolver:
         if not isinstance(mapping, dict) or not all(
                 isinstance(k, str) and isinstance(v, str) for k, v in mapping.items()):
             self.fail(f"[slaves.{sname}] map must be a table of our name = \"their name\"")
-        if mapping and "fmu" not in spec:
-            self.fail(f"[slaves.{sname}] map applies to an 'fmu' slave only")
+        for key in ("map", "rtol"):
+            if key in spec and "fmu" not in spec:
+                self.fail(f"[slaves.{sname}] {key} applies to an 'fmu' slave only")
         if "fmu" in spec:
             fmu_path, builtin = self.fmu_path(sname, spec["fmu"])
             out.update(fmu=str(fmu_path), builtin=builtin)
             if mapping:
                 out["map"] = dict(mapping)
             if "rtol" in spec:
-                rtol = spec["rtol"]
-                if isinstance(rtol, bool) or not isinstance(rtol, (int, float)) \
-                        or not 0 < rtol < 1:
-                    self.fail(f"[slaves.{sname}] rtol must be a number in (0, 1), got {rtol!r}")
-                out["rtol"] = float(rtol)
+                out["rtol"] = self.rtol(spec["rtol"], f"[slaves.{sname}] rtol")
             variables = _fmu_variables(fmu_path, mapping, f"{self.where}: slave {sname!r}")
         else:
             out["python"] = spec["python"]
@@ -411,16 +420,27 @@ class _Resolver:
         return out
 
     def decimation(self, sname: str, own: float | None, base: float) -> int:
-        if own is None:
-            return 1
-        if own <= 0 or own / base > 1e9:
-            self.fail(f"slave {sname!r} step must be > 0 s and at most 1e9 base steps, "
-                      f"got {own:g} s")
-        n = round(own / base)
-        if n < 1 or abs(n * base - own) > _GRID_TOL * own:
-            self.fail(f"slave {sname!r} step {own:g} s is not a multiple of the base step "
-                      f"{base:g} s")
+        """Base steps per step of slave ``sname`` (1 without an own step)."""
+        return 1 if own is None else self.base_steps(own, base, f"slave {sname!r} step")
+
+    def base_steps(self, period: float, base: float, what: str) -> int:
+        """``period`` (s) as a whole number of base steps ``base`` (s)."""
+        if period <= 0 or period / base > 1e9:
+            self.fail(f"{what} must be > 0 s and at most 1e9 base steps, got {period:g} s")
+        n = round(period / base)
+        if n < 1 or abs(n * base - period) > _GRID_TOL * period:
+            self.fail(f"{what} {period:g} s is not a multiple of the base step {base:g} s")
         return int(n)
+
+    def rtol(self, value, what: str) -> float:
+        """CVODE's relative tolerance for a Model-Exchange FMU: a number in (0, 1)."""
+        try:
+            rtol = math.nan if isinstance(value, bool) else float(value)
+        except (TypeError, ValueError):
+            rtol = math.nan
+        if not 0 < rtol < 1:
+            self.fail(f"{what}: expected a number in (0, 1), got {value!r}")
+        return rtol
 
     def fmu_path(self, sname: str, value) -> tuple[Path, str | None]:
         if not isinstance(value, str) or not value.strip():
@@ -523,8 +543,7 @@ class _Resolver:
         return out
 
     def event_target(self, target, label: str) -> Variable:
-        v = self.variable(target, f"event {label!r} target", ("input", "parameter"))
-        return v
+        return self.variable(target, f"event {label!r} target", ("input", "parameter"))
 
     def condition(self, text, what: str) -> str:
         if not isinstance(text, str) or not text.strip():
@@ -565,13 +584,7 @@ class _Resolver:
         return out
 
     def check_interval(self, interval: float, base: float) -> None:
-        if interval <= 0 or interval / base > 1e9:
-            self.fail(f"record.interval must be > 0 s and at most 1e9 base steps, "
-                      f"got {interval:g} s")
-        n = round(interval / base)
-        if n < 1 or abs(n * base - interval) > _GRID_TOL * interval:
-            self.fail(f"record.interval {interval:g} s is not a multiple of the base step "
-                      f"{base:g} s")
+        self.base_steps(interval, base, "record.interval")
 
     def recorded(self, record: dict) -> list[str]:
         if record["variables"] is not None:
@@ -660,6 +673,8 @@ class _Resolver:
         keys = [f"experiment.{k}" for k in _EXPERIMENT_KEYS if k != "stop"] + ["record.interval"]
         for sname, vs in self.variables.items():
             keys += [f"slaves.{sname}.{k}" for k in ("fmu", "python", "step", "sample_period")]
+            if "fmu" in resolved["slaves"][sname]:
+                keys.append(f"slaves.{sname}.rtol")
             for v in vs:
                 if v.causality in ("parameter", "input"):
                     keys += [f"{sname}.{v.name}", f"slaves.{sname}.parameters.{v.name}"]
@@ -721,14 +736,8 @@ class _Resolver:
                         for v in self.variables[parts[1]]):
                     s["parameters"]["sample_period"] = s["step"]
                 return True
-            if parts[2] == "rtol":
-                try:
-                    rtol = float(value)
-                except ValueError:
-                    rtol = math.nan
-                if not 0 < rtol < 1:
-                    raise ConfigurationError(f"{what}: expected a number in (0, 1), got {value!r}")
-                s["rtol"] = rtol
+            if parts[2] == "rtol" and "fmu" in s:
+                s["rtol"] = self.rtol(value, what)
                 return True
             return False
         if parts[0] == "slaves" and len(parts) == 4 and parts[2] == "map" and parts[1] in slaves:

@@ -37,7 +37,8 @@ class Connection:
 
 @dataclass
 class SlaveEntry:
-    """A slave in the system: its index, name, decimation factor and parameters (SI)."""
+    """A slave in the system: its index, name, decimation factor and parameters (in each
+    variable's declared unit, i.e. SI for SI units; see ``System.value_si``)."""
 
     index: int
     name: str
@@ -102,8 +103,6 @@ class System:
             entry.parameters[key] = self.value_si(entry, var, value)
         self.slaves.append(entry)
         self._by_name[name] = entry
-        for key in entry.parameters:
-            self._check_not_driven(f"{name}.{key}", "an initial value")
         return entry
 
     def entry(self, name: str) -> SlaveEntry:
@@ -136,13 +135,14 @@ class System:
         """A user value (SI float or quantity string) as the number the slave expects in
         ``var.unit`` (SI for SI units). Raises ``ConfigurationError`` naming the variable."""
         try:
-            si = to_si(value, var.unit or "1") if isinstance(value, str) else to_si(value)
+            if isinstance(value, str):
+                to_si(value, var.unit or "1")   # the dimension check only
+            si = to_si(value)
         except UnitError as exc:
             unit = var.unit or "no unit"
             raise ConfigurationError(f"slave {entry.name!r}, {var.name!r} ({unit}): {exc}") \
                 from None
-        if isinstance(value, str):
-            return si
+        # A bare number, given as float or as text, is SI, like the unit-carrying strings.
         scale = unit_scale(var)
         return si / scale if scale else si
 

@@ -165,11 +165,6 @@ def scale_to_si(unit: str) -> float:
     return parse_unit(unit).scale
 
 
-def same_dimension(a: str, b: str) -> bool:
-    """True if ``a`` and ``b`` measure the same quantity (``mm``/``m``; ``r/min``/``Hz``)."""
-    return parse_unit(a).dims == parse_unit(b).dims
-
-
 def si_unit(unit: str | tuple[int, ...]) -> str:
     """The SI unit string of a unit or dimension: ``"mm"`` -> ``"m"``, ``"N/mm"`` -> ``"N/m"``,
     ``"r/min"`` -> ``"1/s"``; a named unit or named/base combination where one fits."""
@@ -179,7 +174,7 @@ def si_unit(unit: str | tuple[int, ...]) -> str:
     for name in _NAMED:
         if _PREFIXABLE[name if name != "kg" else "g"].dims == dims:
             return name
-    for name in _NAMED[5:]:
+    for name in _NAMED[5:]:   # a derived unit times or over one base unit: "N/m", "V*s"
         for base in BASE[:4]:
             for p in (1, -1):
                 cand = _PREFIXABLE[name].dims

@@ -19,6 +19,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from cosim.design import amb_circuit
 from cosim.fmu_build import build_fmu
+from cosim.slaves.me_slave import ModelExchangeSlave
 
 FORCES = ("f_mag_x", "f_mag_y", "f_mag_z")
 
@@ -93,7 +94,9 @@ def test_open_loop_grows_as_cosh(fmu):
                        start_values={"x0": 10e-6, "g_acc": 0.0}, output=["x"])
     ref = 10e-6 * np.cosh(np.sqrt(k_x / 1.0) * res["time"])
     assert ref[-1] > 5 * 10e-6, "the run must leave the small-signal region to be a test"
-    np.testing.assert_allclose(res["x"], ref, rtol=0.02)
+    # 1 %: the cosh solves the linearised eq (2); the circuit's higher-order terms in x/g0 make
+    # 0.3 % at the 60 um (0.12 g0) reached here.
+    np.testing.assert_allclose(res["x"], ref, rtol=0.01)
 
 
 @pytest.mark.parametrize("start", [
@@ -121,13 +124,59 @@ def test_rotor_at_rest_on_the_auxiliary_bearing(fmu):
                        start_values={"x0": 0.2e-3, "z0": 0.25e-3},
                        output=["x", "y", "z", "f_mag_x", "f_aux_x", "f_mag_z", "f_aux_z",
                                "contact"])
+    # 5 um: the static penetration is F/k_contact = 0.1-0.2 um; a rotor that fell through or
+    # lifted off would move by tens of um within the 20 ms.
     assert np.max(res["x"]) - 0.2e-3 < 5e-6 and np.min(res["x"]) > 0.2e-3 - 5e-6
     assert np.max(res["z"]) - 0.25e-3 < 5e-6 and np.min(res["z"]) > 0.25e-3 - 5e-6
     end = res[-1]
+    # 1 mN: the contact transient (damping ratio 0.045, decay time about 1 ms) has died out.
     assert end["f_mag_x"] > 40.0, "the magnets pull towards the near pole"
     assert end["f_aux_x"] == pytest.approx(-end["f_mag_x"], abs=1e-3)
     assert end["f_aux_z"] == pytest.approx(-(end["f_mag_z"] - 1.0 * 9.81), abs=1e-3)
     assert end["contact"] == 1.0
+
+
+PULL = {"f_ext_x": -200.0, "f_ext_z": -300.0}  # N, beyond the 50 N / 96 N that press it on
+
+
+def test_pull_after_initialisation_releases_the_resting_rotor_cs(fmu):
+    """Held at rest on the bearing at initialisation (pressed in), then pulled off by an input
+    change: the contact must let go (never pull), and the motion must be the one of a rotor
+    that was never held, i.e. the pull set during initialisation (pressing() false at t = 0)."""
+    names = ["x", "z", "f_aux_x", "f_aux_z", "contact"]
+    runs = []
+    for pull_in_init in (False, True):
+        f = instantiate(fmu, x0=0.2e-3, z0=0.25e-3, **(PULL if pull_in_init else {}))
+        assert read(fmu, f, ["contact"])["contact"] == (0.0 if pull_in_init else 1.0)
+        f.setReal([fmu["vr"][k] for k in PULL], list(PULL.values()))
+        for k in range(10):
+            f.doStep(k * 1e-4, 1e-4)
+        runs.append(read(fmu, f, names))
+        f.terminate()
+        f.freeInstance()
+    held, free = runs
+    assert held["contact"] == 0.0 and held["f_aux_x"] == 0.0 and held["f_aux_z"] == 0.0
+    assert held["x"] < 0.2e-3 - 50e-6 and held["z"] < 0.25e-3 - 50e-6, "it must have left"
+    # Same initial state and inputs, so the same trajectory to the integrator's tolerance.
+    assert held["x"] == pytest.approx(free["x"], rel=1e-6)
+    assert held["z"] == pytest.approx(free["z"], rel=1e-6)
+
+
+def test_pull_after_initialisation_releases_the_resting_rotor_me(fmu):
+    """The same through Model Exchange without an event from the master: CVODE sees no root
+    when an indicator leaves an exact 0, so the FMU asks for a step event; the rotor is
+    released after CVODE's first step instead of being held by a pulling contact."""
+    slave = ModelExchangeSlave(fmu["path"])
+    slave.enter_initialization(0.0, {"x0": 0.2e-3, "z0": 0.25e-3})
+    slave.exit_initialization()
+    slave.set_real(np.array([fmu["vr"][k] for k in PULL]), np.array(list(PULL.values())))
+    for k in range(10):
+        slave.do_step(k * 1e-4, 1e-4)
+    names = ["x", "z", "f_aux_x", "f_aux_z", "contact"]
+    got = dict(zip(names, slave.get_real(np.array([fmu["vr"][n] for n in names]))))
+    slave.terminate()
+    assert got["contact"] == 0.0 and got["f_aux_x"] == 0.0 and got["f_aux_z"] == 0.0
+    assert got["x"] < 0.2e-3 - 50e-6 and got["z"] < 0.25e-3 - 50e-6, "it must have left"
 
 
 def test_friction_opposes_the_slip_of_the_spinning_rotor(fmu):
@@ -152,7 +201,10 @@ def test_friction_opposes_the_slip_of_the_spinning_rotor(fmu):
     ({"g0": -0.5e-3}, "g0"),
     ({"x0": float("nan")}, "x0"),
     ({"k_contact": float("nan")}, "k_contact"),
-], ids=["clearance_radial>=g0", "clearance_axial=g0", "m=0", "m<0", "g0<0", "x0 NaN", "k NaN"])
+    ({"x0": 0.15e-3, "y0": 0.15e-3}, "x0"),
+    ({"z0": -0.3e-3}, "z0"),
+], ids=["clearance_radial>=g0", "clearance_axial=g0", "m=0", "m<0", "g0<0", "x0 NaN", "k NaN",
+        "start inside the radial bearing", "start inside the axial bearing"])
 def test_bad_parameter_is_an_error_naming_it(fmu, params, name):
     log = []
 

@@ -258,6 +258,19 @@ def test_parse_row_names_columns():
         assert part in text
 
 
+def test_python_cells_must_name_a_class_by_module_path():
+    """A ``slaves.*.python`` cell is a dotted module path and a class name, nothing else: no
+    file paths, relative imports or numbers reach the importer."""
+    header = ["run_id", "scenario", "slaves.controller.python"]
+    assert parse_row(2, header, ["r", "s.toml", f"{TOY}:PD"]).overrides == {
+        "slaves.controller.python": f"{TOY}:PD"}
+    for bad in ("../evil.py:Ctrl", ".toy:PD", "toy.PD", "a:b:c", "os:system()", "3"):
+        row = parse_row(2, header, ["r", "s.toml", bad])
+        assert row.overrides == {} and len(row.errors) == 1, (bad, row.errors)
+        assert row.errors[0].startswith("column 'slaves.controller.python': expected a Python "
+                                        "slave class as 'package.module:Class', got "), bad
+
+
 finite = st.floats(allow_nan=False, allow_infinity=False)
 
 

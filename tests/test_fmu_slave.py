@@ -129,6 +129,7 @@ def test_fmi3_closed_loop_matches_closed_form_with_unit_conversion(osc3):
     assert r.error is None
     k = np.arange(51)
     x = np.where(k <= 20, (a - b * c) ** k, (a - b * c) ** 20 * (0.5 - b * c) ** (k - 20)) * 1e-3
+    # The FMU computes in mm and the slave scales by 1e-3 each way: rounding only.
     np.testing.assert_allclose(r.df["osc.x"], x, rtol=1e-12, atol=1e-18)
     assert r.df.attrs["units"]["osc.x"] == "m"
 
@@ -166,7 +167,7 @@ def test_fmi2_bad_parameter_quotes_the_fmu_message(maglev):
     ex = Execution(step=1e-4)
     ex.add_slave("plant", FmuSlave(maglev), parameters={"N": -5.0})
     with pytest.raises(ConfigurationError,
-                       match=r"slave 'plant'.*Variable \"N\" \(-5 \) must be > 0"):
+                       match=r"slave 'plant'.*Variable \"N\" \(-5 ?\) must be > 0"):
         ex.run(until=1e-3)
 
 
@@ -280,6 +281,8 @@ def test_amb3dof_runs_in_an_execution_with_a_time_event(amb3dof):
     omega = 600 * 2 * np.pi / 60
     assert r.df["plant.omega"].iloc[-1] == pytest.approx(omega, rel=1e-15)
     theta = r.df["plant.theta"].to_numpy()
+    # theta is integrated by the FMU's adaptive solver (rtol 1e-8 by default); 1e-6 allows
+    # for its error over the 10 steps.
     assert theta[-1] - theta[10] == pytest.approx(omega * 0.001, rel=1e-6)
 
 

@@ -43,6 +43,7 @@ def cache(tmp_path_factory):
 
 
 def _plant(name: str, cache) -> str:
+    """Built FMU of plant ``name``; ``cache`` (the fixture) makes it land in the private cache."""
     return str(fmu_build.build_fmu(name))
 
 

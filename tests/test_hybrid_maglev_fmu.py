@@ -100,7 +100,10 @@ def test_zero_power_mass_and_equilibrium(fmu_file):
     assert abs(gap - 0.01) < 1e-12 and abs(rate) < 1e-10, (gap, rate)
 
 
-@pytest.mark.parametrize("fmi_type, tol", [("CoSimulation", 1e-12), ("ModelExchange", 1e-7)])
+# Tolerances: Dormand-Prince integrates a quadratic exactly, so CS is at round-off; CVODE at
+# rtol 1e-10 controls only the local error, its global error here is about 1.5e-10 (1e-8
+# leaves a factor 50 for other CVODE versions).
+@pytest.mark.parametrize("fmi_type, tol", [("CoSimulation", 1e-12), ("ModelExchange", 1e-8)])
 def test_free_fall_when_the_coil_cancels_the_magnet(fmu_file, fmi_type, tol):
     """N i = -2 dm Hc makes F' = 0 (eq. (4)): delta(t) = delta0 + g t^2/2, delta_dot = g t."""
     i_cancel = -2 * PAPER["dm"] * PAPER["Hc"] / PAPER["N"]

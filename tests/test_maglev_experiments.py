@@ -14,6 +14,7 @@ track run, so that the whole Fig. 2 sweep fits in the test.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -78,14 +79,54 @@ def test_fig2_sweep_has_no_unstable_row():
 
 
 def test_fig2_stiffness_sim_vs_eq9_whole_sweep(fig2):
-    """Simulated static stiffness within 1 % of eq (9) on every row (all 50 rows are stable:
-    see test_fig2_sweep_has_no_unstable_row), and flagged stable by the simulation."""
-    devs = {}
-    for run_id, (_, _, m) in fig2.items():
+    """Simulated static stiffness against eq (9) on every row (all 50 rows are stable: see
+    test_fig2_sweep_has_no_unstable_row), and flagged stable by the simulation.
+
+    Eq (9) is the slope at f = 0; the scenario measures the central difference 2 f / (d+ - d-)
+    with loads +-f (50 N). Its deviation from eq (9) is computed, not tolerated: along the PD
+    loop's static law G(d) = F'(delta0 + d, kp d) - M g = K d + q d^2 / 2 + c d^3 / 6, series
+    reversion gives d = f/K - q f^2/(2 K^3) + (q^2/2 - K c/6) f^3/K^5 + O(f^4), so
+    2 f / (d+ - d-) = K (1 - (q^2/2 - K c/6) f^2/K^4 + O(f^4)), with q, c from the second and
+    third derivatives of eq (4) (``_central_difference_error``; -1.3e-4 .. -4e-8 here). The
+    simulation must equal it to within what the run leaves: the start-up of each load phase,
+    decayed to e^{-sigma T} / sqrt(1 - zeta^2) (slowest closed-loop pole, T = 0.94 s from a
+    load step to its averaging window), weighted (1 + 2) / 2 for the steps f and 2 f over
+    d+ - d- ~ 2 f / K; the plant integrator, 2 (rtol delta0 + atol) over d+ - d-; and the
+    O(f^4) remainder, bounded by the square of the f^2 term."""
+    resolved = load_scenario(STIFFNESS).resolved
+    c, p = slave_parameters(resolved, "controller"), slave_parameters(resolved, "plant")
+    f, settle = 50.0, 0.94
+    worst = {}
+    for run_id, (dm, ratio, m) in fig2.items():
         assert m["stable_sim"] == 1.0 and m["stable_linear"] == 1.0, run_id
-        devs[run_id] = m["stiffness_sim"] / m["stiffness_eq9"] - 1.0
-    worst = max(devs, key=lambda k: abs(devs[k]))
-    assert abs(devs[worst]) < 0.01, f"{worst}: sim/eq9 - 1 = {devs[worst]:.3g}"
+        magnet = H.paper_magnet(dm, ratio)
+        K, M = H.static_stiffness(magnet, c["kp"]), H.zero_power_mass(magnet, p["g"])
+        expected = _central_difference_error(magnet, c["kp"], f)
+        poles = H.closed_loop_poles(M, H.displacement_stiffness(magnet),
+                                    H.current_stiffness(magnet), c["kp"], c["kd"], 0.0,
+                                    p["tau_i"])
+        slow = poles[np.argmax(poles.real)]
+        envelope = abs(slow) / abs(slow.imag) if slow.imag else 1.0  # 1 / sqrt(1 - zeta^2)
+        transient = 1.5 * envelope * math.exp(slow.real * settle)
+        integrator = 2.0 * (p["rtol"] * magnet.delta0 + p["atol"]) / (2.0 * f / K)
+        tol = transient + integrator + expected**2
+        dev = m["stiffness_sim"] / m["stiffness_eq9"] - 1.0
+        assert abs(dev - expected) <= tol, \
+            f"{run_id}: sim/eq9 - 1 = {dev:.4g}, computed {expected:.4g}, tolerance {tol:.3g}"
+        worst[run_id] = abs(dev - expected) / tol
+    print(f"Fig. 2 sweep: worst |dev - computed| / tol = {max(worst.values()):.2f} "
+          f"({max(worst, key=worst.get)})")
+
+
+def _central_difference_error(m: H.HybridMagnet, kp: float, f: float) -> float:
+    """Leading relative error -(q^2/2 - K c/6) f^2/K^4 of the stiffness 2 f / (d+ - d-) of the
+    PD loop's static law under loads +-f (N) against eq (9) (see the test above)."""
+    K = H.static_stiffness(m, kp)
+    f_dd, f_di, f_ii = H.force_hessian(m)
+    f_ddd, f_ddi, f_dii = H.force_third_derivatives(m)
+    q = f_dd + 2 * kp * f_di + kp**2 * f_ii
+    c = f_ddd + 3 * kp * f_ddi + 3 * kp**2 * f_dii
+    return -(q**2 / 2 - K * c / 6) * f**2 / K**4
 
 
 def test_fig2_stiffness_rises_with_area_ratio_sim(fig2):
@@ -168,6 +209,14 @@ def test_unstable_gain_reported_not_hidden(tmp_path):
     assert m["stiffness_eq9"] < 0.0
     assert m["stable_linear"] == 0.0
     assert m["stable_sim"] == 0.0 and m["stiffness_sim"] is None
+
+
+def test_preset_gap_off_the_operating_point_is_not_compared(tmp_path):
+    """With delta_e != delta0 the loop settles away from (delta0, i = 0), where eq (9) is not
+    the linearisation: the simulated stiffness is withheld (None), the closed forms kept."""
+    m = _run(STIFFNESS, {"controller.delta_e": "10.5 mm"}, tmp_path, "off_point")
+    assert m["stable_sim"] == 0.0 and m["stiffness_sim"] is None
+    assert m["stiffness_eq9"] == pytest.approx(H.static_stiffness(MAGNET, H.PAPER_KP), rel=1e-12)
 
 
 def test_zero_power_integral_removes_static_stiffness(tmp_path):
@@ -265,14 +314,20 @@ def test_track_current_vs_exact_linear(track_runs, kp, v):
     term of eq (4) over that of the first-order term along the linear response (0.17 % .. 1.2 %
     here, about the gap amplitude over the effective gap): the linear model's force is off by
     that fraction, so its amplitude by at most about as much; P_av (a square) by twice plus its
-    square. The start-up transient is gone (transient_residual < 1e-6)."""
+    square. The start-up transient is gone (transient_residual < 1e-6).
+
+    The simulated force nonlinearity must be the Taylor prediction up to the third-order terms
+    of eq (4): each is at most 2 |d delta| / g0 times a second-order one (F_ddd / (3 F_dd) =
+    -4/3, F_ddi / (2 F_di) = -3/2, F_dii / F_ii = -2, in units of 1/g0, g0 the effective gap),
+    so the relative tolerance is 2 a_gap / g0 (0.4 % .. 5 % here; measured 0.6 to 0.8 of
+    a_gap / g0)."""
     m = track_runs[(kp, v)]
     assert m["stable_sim"] == 1.0 and m["transient_residual"] < 1e-6
     tol = m["force_nonlinearity_taylor"]
     assert m["current_amplitude_sim"] == pytest.approx(m["current_amplitude_linear"], rel=tol)
     assert m["power_sim"] == pytest.approx(m["power_linear"], rel=2 * tol + tol**2)
-    # The simulated force nonlinearity is the one the Taylor term predicts (to 3rd order).
-    assert m["force_nonlinearity_sim"] == pytest.approx(tol, rel=0.05)
+    third_order = 2.0 * m["gap_amplitude_linear"] / H.effective_gap(MAGNET)
+    assert m["force_nonlinearity_sim"] == pytest.approx(tol, rel=third_order)
 
 
 @pytest.mark.parametrize("kp,v", TRACK_CASES, ids=TRACK_IDS)

@@ -158,9 +158,10 @@ def test_sample_period_not_a_multiple_is_refused():
     ex = Execution(step=1e-4)
     with pytest.raises(ConfigurationError, match="integer multiple of the base step"):
         ex.add_slave("ctrl", Clock(), sample_period=2.5e-4)
-    with pytest.raises(ConfigurationError, match="integer multiple"):
-        ex.add_observer(Recorder(interval=1.5e-4)) and ex.add_slave("c", Clock()) and \
-            ex.run(until=0.01)
+    ex.add_observer(Recorder(interval=1.5e-4))
+    ex.add_slave("c", Clock())
+    with pytest.raises(ConfigurationError, match="Recorder interval.*integer multiple"):
+        ex.run(until=0.01)
 
 
 @pytest.mark.parametrize("at,fires", [(0.35, 0.4), (0.3, 0.3), (0.0, 0.0), (-1.0, 0.0)])
@@ -260,6 +261,17 @@ class MmSensor(PythonSlave):
         self.out[0] = self.inp[0]
 
 
+def test_numbers_are_si_whether_given_as_float_or_text():
+    """A bare number is SI also as text (a CSV cell): 1.5 (m) is 1500 in an input declared in
+    mm; a string with a unit is converted to the declared unit."""
+    ex = Execution(step=1e-3)
+    values = {"float": 1.5, "text": "1.5", "unit": "1.5 mm"}
+    for name, value in values.items():
+        ex.add_slave(name, MmSensor(), parameters={"x_mm": value})
+    got = {name: ex.system.entry(name).parameters["x_mm"] for name in values}
+    assert got == {"float": 1500.0, "text": 1500.0, "unit": 1.5}
+
+
 def test_mm_input_is_connected_with_the_scale_factor():
     ex = Execution(step=1e-3)
     ex.add_slave("plant", Plant(), parameters={"x0": 2e-4})
@@ -303,6 +315,8 @@ def two():
      r"expected"),
     (lambda ex: ex.add_event(Event(when="plant.x > 3 A", action=SetValue("plant.a", 1))),
      r"another dimension"),
+    (lambda ex: ex.add_event(Event(when="abs(plant.x) > 3 A", action=SetValue("plant.a", 1))),
+     r"another dimension"),
     (lambda ex: ex.add_event(Event(at=0.1, when="plant.x > 1", action=SetValue("plant.a", 1))),
      r"exactly one"),
     (lambda ex: (ex.connect("plant.x", "controller.x"),
@@ -316,7 +330,7 @@ def two():
 ], ids=["slave", "variable", "out-out", "in-in", "units", "twice", "parameter", "param-output",
         "param-unit", "dup-slave", "dotted", "same-object", "event-output", "event-slave",
         "cond-var",
-        "cond-syntax", "cond-unit", "at-and-when", "event-on-connected", "connect-on-event-target",
+        "cond-syntax", "cond-unit", "cond-abs-unit", "at-and-when", "event-on-connected", "connect-on-event-target",
         "until", "huge-recording", "recorder"])
 def test_configuration_errors_before_the_run(build, match):
     ex = two()
@@ -340,14 +354,15 @@ def test_step_must_be_whole_nanoseconds():
 @settings(max_examples=300, deadline=None)
 @given(st.text(alphabet=" plant.xa()<>=!&|andornot0123456789e-+_", max_size=40))
 def test_condition_parser_gives_only_configuration_errors(text):
-    """Any string either compiles to a boolean function or raises ConfigurationError."""
+    """Any string either compiles to a boolean function or raises ConfigurationError, when it
+    is parsed or when it is bound to variables (whose units it is checked against)."""
     from cosim.manipulators import Condition
+    values = np.array([0.5])
     try:
-        cond = Condition(text)
+        cond = Condition(text).bind(lambda name: (values, 0, 1.0, ""))
     except ConfigurationError:
         return
-    values = np.array([0.5])
-    assert cond.bind(lambda name: (values, 0, 1.0, ""))() in (True, False)
+    assert cond() in (True, False)
 
 
 def test_condition_nesting_is_bounded():

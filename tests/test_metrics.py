@@ -20,6 +20,7 @@ def test_settling_time_of_exponential_decay_is_tau_log_ratio():
     tau, x0, band = 0.02, 0.2e-3, 10e-6
     t = np.arange(0, 0.3, 1e-4)
     x = x0 * np.exp(-t / tau)
+    # Linear interpolation between samples 0.1 ms apart: error ~ dt^2 / (2 tau) = 2.5e-7 s.
     assert settling_time(t, x, band=band) == pytest.approx(tau * math.log(x0 / band), abs=1e-6)
 
 
@@ -118,8 +119,10 @@ def test_current_metrics_and_control_power_eq18():
     assert max_current(t, i) == pytest.approx(amp, rel=1e-8)
     # Clipped at 1 A: |sin| >= 0.99/1.5 for a fraction 1 - (2/pi) asin(0.66) of the time.
     frac = 1 - 2 / math.pi * math.asin(0.99 / amp)
+    # Each of the 8 crossings of the limit in 4 periods counts to within one sample interval.
     clipped = np.clip(i, -1.0, 1.0)
-    assert time_at_current_limit(t, clipped, limit=1.0) == pytest.approx(frac * t[-1], abs=2e-4)
+    assert time_at_current_limit(t, clipped, limit=1.0) == pytest.approx(frac * t[-1],
+                                                                         abs=8 * (t[1] - t[0]))
 
 
 def test_compute_metrics_names_windows_nan_and_errors():
@@ -135,7 +138,10 @@ def test_compute_metrics_names_windows_nan_and_errors():
     assert got["max_current_i_x"] == pytest.approx(1.0)
     assert got["peak_to_peak_x"] == pytest.approx(math.sin(1.0))
     assert got["peak_to_peak_z"] is None          # NaN in the data
-    assert "orbit_radius" in got
+    # (sin t, cos t) on [0, 1] about its mean centre (1 - cos 1, sin 1): farthest at both ends,
+    # r^2 = 3 - 2 cos 1 - 2 sin 1; trapezoidal means on 101 samples are good to ~1e-5.
+    assert got["orbit_radius"] == pytest.approx(math.sqrt(3 - 2 * math.cos(1) - 2 * math.sin(1)),
+                                                rel=1e-5)
     with pytest.raises(ConfigurationError, match="settling_time"):
         compute_metrics(df, {"settling_tme": {"variables": ["plant.x"]}})
     with pytest.raises(ConfigurationError, match="band"):

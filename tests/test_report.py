@@ -545,6 +545,24 @@ def test_rerun_keeps_current_pages_and_redraws_changed_runs(tmp_path):
     assert (changed / "index.html").stat().st_mtime > 1e9, "a changed run kept its old page"
 
 
+def test_run_folder_cannot_make_the_report_import_code(tmp_path, monkeypatch):
+    """run.json is untrusted: a metric ``function`` outside cosim.* is not imported (a module
+    on the path that would leave a marker file when imported), and the page says why."""
+    monkeypatch.syspath_prepend(str(tmp_path))
+    marker = tmp_path / "imported"
+    (tmp_path / "planted_metrics.py").write_text(
+        f"open({str(marker)!r}, 'w').close()\n")
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({
+        "run_id": "planted", "status": "ok",
+        "scenario": {"metrics": {"m": {"function": "planted_metrics:m"}}}}))
+    (run / "metrics.json").write_text(json.dumps({"m": 1.0}))
+    html = write_report(run).read_text()
+    assert not marker.exists(), "the report imported a module named by run.json"
+    assert "only cosim.* modules are" in html
+
+
 def test_missing_folder_is_a_clear_error(tmp_path):
     from cosim.errors import CosimError
     with pytest.raises(CosimError, match="neither summary.csv"):

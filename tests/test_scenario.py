@@ -236,6 +236,38 @@ def test_slave_swap_by_override_keeps_shared_parameters(tmp_path, scenario_file)
             load_scenario(scenario_file, {"slaves.plant.fmu": hostile})
 
 
+class NoContactOscillator(PythonSlave):
+    """The oscillator's ports without the contact flag, to swap in by override (only loaded
+    here, never run: its outputs just hold)."""
+
+    inputs = Oscillator.inputs
+    outputs = Oscillator.outputs[:3]
+    parameters = Oscillator.parameters
+
+    def step(self, t, h):
+        pass
+
+
+def test_swapped_slave_drops_the_recorded_variables_it_lacks(tmp_path, scenario_file):
+    sc = load_scenario(scenario_file, {"slaves.plant.python": "test_scenario:NoContactOscillator"})
+    assert sc.resolved["dropped"] == ["record plant.contact"]
+    assert "plant.contact" not in sc.resolved["record"]["variables"]
+    assert "dropped" not in load_scenario(scenario_file).resolved
+    # Without a swap a variable the slave lacks is an error, not a drop.
+    text = scenario_file.read_text().replace('"plant.contact"]', '"plant.contct"]')
+    with pytest.raises(ConfigurationError, match="no variable 'contct'"):
+        load_scenario(write(tmp_path, text, "typo.toml"))
+
+
+def test_rtol_applies_to_fmu_slaves_only(tmp_path, scenario_file):
+    text = scenario_file.read_text().replace('python = "test_scenario:Damper"',
+                                             'python = "test_scenario:Damper"\nrtol = 1e-6')
+    with pytest.raises(ConfigurationError, match=r"rtol applies to an 'fmu' slave only"):
+        load_scenario(write(tmp_path, text, "rtol.toml"))
+    with pytest.raises(ConfigurationError, match="unknown override key 'slaves.controller.rtol'"):
+        load_scenario(scenario_file, {"slaves.controller.rtol": "1e-6"})
+
+
 KEYS = ["plant.x0", "plant.k", "plant.m", "controller.c", "experiment.stop_time", "experiment.step",
         "experiment.seed", "experiment.algorithm", "experiment.order", "slaves.controller.step", "record.interval",
         "metrics.settling_time.band", "metrics.peak_to_peak.window", "events.spin.at",
@@ -352,6 +384,7 @@ def test_when_event_and_set(tmp_path):
     assert res.metrics["liftoff_time"] is None
     res = run_scenario(path, {"plant.k": "400 N/m"}, out_dir=tmp_path / "w2", report=False)
     t_leave = math.acos(0.5) / 20.0
+    # The contact flag is sampled every 1 ms step: the crossing is known to one step.
     assert res.metrics["liftoff_time"] == pytest.approx(t_leave, abs=1e-3)
     df = res.df
     fired = res.run["events"][0]["time"]

@@ -283,3 +283,43 @@ def test_check_survives_a_crashing_fmu(tmp_path):
     assert done.returncode == 1, done.stdout + done.stderr
     assert "crashed the process" in done.stdout
     assert "port i_cmd_x" in done.stdout  # the static checks passed before the smoke test
+
+
+def test_batch_columns_swap_in_the_foreign_plant(vendor_fmus, reference_liftoff, tmp_path):
+    """The same swap from batch columns (``slaves.plant.fmu``, ``slaves.plant.map.*``): the
+    vendor rows reproduce our linear model, a row with a broken map fails naming its row and
+    the variable, and the row with empty cells runs our own amb3dof."""
+    map_columns = [f"slaves.plant.map.{ours}" for ours in VENDOR_MAP]
+    header = ["run_id", "scenario", "slaves.plant.fmu", *map_columns]
+    rows = [["ours", str(LIFTOFF), "", *[""] * len(VENDOR_MAP)]]
+    for version in ("fmi2", "fmi3"):
+        rows.append([f"vendor_{version}", str(LIFTOFF), str(vendor_fmus[version]),
+                     *VENDOR_MAP.values()])
+    broken = {**VENDOR_MAP, "z": "rotor.height"}
+    rows.append(["vendor_broken", str(LIFTOFF), str(vendor_fmus["fmi2"]), *broken.values()])
+    csv_path = tmp_path / "swap.csv"
+    csv_path.write_text("\n".join(",".join(r) for r in [header, *rows]) + "\n")
+    done = _cosim("batch", csv_path, "--out", tmp_path / "out", "--no-report", "--workers", "2",
+                  check=False)
+    assert done.returncode == 1, done.stdout + done.stderr
+    summary = pd.read_csv(tmp_path / "out" / "summary.csv").set_index("run_id")
+    assert summary.loc["ours", "status"] == "ok"
+    assert summary.loc["vendor_broken", "status"] == "failed"
+    assert "rotor.height" in summary.loc["vendor_broken", "error"]
+    for version in ("fmi2", "fmi3"):
+        assert summary.loc[f"vendor_{version}", "status"] == "ok"
+        df = pd.read_parquet(tmp_path / "out" / f"vendor_{version}" / "timeseries.parquet")
+        scale = np.max(np.abs(reference_liftoff["plant.x"]))
+        assert np.max(np.abs(df["plant.x"] - reference_liftoff["plant.x"])) <= 1e-6 * scale
+    ours = pd.read_parquet(tmp_path / "out" / "ours" / "timeseries.parquet")
+    assert "plant.contact" in ours  # amb3dof, with its auxiliary bearing
+
+
+def test_check_passes_our_exported_controller(tmp_path):
+    """Our PID exported as an FMU passes `cosim fmu check --as controller`, including the
+    closed loop around our amb3dof plant in the smoke test."""
+    fmu = _cosim("fmu", "export-controller", "cosim.controllers.pid:DecentralizedPID",
+                 "--out", tmp_path).stdout.strip()
+    done = _cosim("fmu", "check", fmu, "--as", "controller")
+    assert "smoke: closed loop: 20 ms with our amb3dof plant" in done.stdout
+    assert done.stdout.strip().endswith("verdict: can stand in")

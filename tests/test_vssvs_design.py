@@ -114,12 +114,17 @@ def test_default_small_signal_loop_margins_as_documented():
 
 
 def test_design_from_args_paper_prints_the_design():
+    """The printout's R and v_G are those of the closed-form Lyapunov solution of the paper's
+    model (A_hat(0) = [[0, 1], [-(42 * 16 - 250), -42 * 0.5]], Q(0) = I), as printed (6
+    significant digits); k1 in SI under the consistent reading, [16 / 1 mm, 0.5 T0 / 1 mm]."""
+    r = lyapunov_2x2(42 * 16 - 250, 42 * 0.5, 1.0, 1.0)
     text = design_from_args(paper=True, plant=None, axis="x", overrides={})
-    assert "R = [[10.0963, 0.00118483], [0.00118483, 0.0238659]]" in text
+    assert (f"R = [[{r[0, 0]:.6g}, {r[0, 1]:.6g}], [{r[1, 0]:.6g}, {r[1, 1]:.6g}]]") in text
     assert text.count("[ok]") == 4
-    assert "16000 A/m, 15.8114 A s/m" in text
+    assert f"16000 A/m, {0.5 * lin.PAPER_TIME_UNIT / 1e-3:.6g} A s/m" in text
     half = design_from_args(paper=True, plant=None, axis="x", overrides={"u0": "2 A"})
-    assert "v_G = u0^2/(k1' R^-1 k1) = 0.11188" in half
+    v_g = 2.0 ** 2 / (PAPER_K1 @ np.linalg.solve(r, PAPER_K1))
+    assert f"v_G = u0^2/(k1' R^-1 k1) = {v_g:.6g}" in half
 
 
 def test_design_from_args_errors():

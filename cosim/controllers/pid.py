@@ -128,6 +128,16 @@ def check_common(slave: PythonSlave) -> None:
                                      f"must be {rule}")
 
 
+def start_sensing(slave: PythonSlave, start_time: float) -> None:
+    """Create the sample clock, ADC sensor and derivative filter of ``COMMON_PARAMS`` on
+    ``slave`` (three channels x, y, z), sampling from ``start_time`` (s)."""
+    p = slave.p
+    slave.clock = SampleClock(p.sample_period, slave.name)
+    slave.clock.reset(start_time)
+    slave.sensor = AdcSensor(3, p.adc_lsb, p.noise_std, int(p.seed))
+    slave.deriv = FilteredDerivative(3, p.tau_d, p.sample_period)
+
+
 def retune_sensing(slave: PythonSlave) -> None:
     """Apply changed sensing parameters during a run (a scenario event): ADC step, noise level
     and derivative filter take effect at the next sample; the sample period and the delay fix
@@ -172,12 +182,8 @@ class DecentralizedPID(PythonSlave):
                                      f"{self.p.tracking_time!r} must be >= 0")
 
     def initialize(self, start_time: float) -> None:
-        p = self.p
-        self.clock = SampleClock(p.sample_period, self.name)
-        self.clock.reset(start_time)
-        self.sensor = AdcSensor(3, p.adc_lsb, p.noise_std, int(p.seed))
-        self.deriv = FilteredDerivative(3, p.tau_d, p.sample_period)
-        self.delay = OutputDelay(3, int(p.delay), np.zeros(3))
+        start_sensing(self, start_time)
+        self.delay = OutputDelay(3, int(self.p.delay), np.zeros(3))
         self.integral = [0.0, 0.0, 0.0]
         self.u = [0.0, 0.0, 0.0]
         self._load_gains()

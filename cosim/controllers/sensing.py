@@ -2,9 +2,9 @@
 
 A digital AMB controller (the paper's TMS320F2812 at 10 kHz, paper 002 section 5) sees the rotor
 through a position sensor and an ADC, differentiates the sampled position numerically, and applies
-its output after the computation. These blocks model exactly that, per channel (axis). The per-sample path works on
-short lists of Python floats: for three channels that is several times faster than numpy calls,
-whose fixed overhead dominates at this size.
+its output after the computation. These blocks model exactly that, per channel (axis). The
+per-sample path works on short lists of Python floats: for three channels that is several times
+faster than numpy calls, whose fixed overhead dominates at this size.
 
 Signal order for one sample: true position -> + Gaussian sensor noise (seeded) -> ADC rounding to
 the LSB -> control law (using a filtered derivative) -> optional one-sample computation delay ->

@@ -36,8 +36,8 @@ import math
 
 import numpy as np
 
-from cosim.controllers.pid import COMMON_PARAMS, check_common, retune_sensing
-from cosim.controllers.sensing import AdcSensor, FilteredDerivative, OutputDelay, SampleClock
+from cosim.controllers.pid import COMMON_PARAMS, check_common, retune_sensing, start_sensing
+from cosim.controllers.sensing import OutputDelay
 from cosim.design.linearize import AXES, PAPER_002_AXES, STANDARD_GRAVITY, AxisModel
 from cosim.design.vssvs import (PAPER_U0, SMALL_SIGNAL_OMEGA, axis_design, design_vssvs,
                                 paper_q0_si)
@@ -134,10 +134,7 @@ class VSSVS(PythonSlave):
 
     def initialize(self, start_time: float) -> None:
         p = self.p
-        self.clock = SampleClock(p.sample_period, self.name)
-        self.clock.reset(start_time)
-        self.sensor = AdcSensor(3, p.adc_lsb, p.noise_std, int(p.seed))
-        self.deriv = FilteredDerivative(3, p.tau_d, p.sample_period)
+        start_sensing(self, start_time)
         self._load()
         i0 = np.clip(self.i_ff, -p.i_max, p.i_max)
         self.delay = OutputDelay(3, int(p.delay), i0)

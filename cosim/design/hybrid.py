@@ -163,6 +163,21 @@ def force_hessian(m: HybridMagnet, delta=None, i=0.0):
             0.5 * MU0 * m.N**2 * m.S / g**2)
 
 
+def force_third_derivatives(m: HybridMagnet, delta=None, i=0.0):
+    """Third derivatives of eq. (4): ``(F_ddd, F_ddi, F_dii)`` (``F_iii = 0``: eq. (4) is
+    quadratic in ``i``).
+
+    Units N/m^3, N/(m^2 A), N/(m A^2). With ``k = mu0 S / 4``, ``Phi`` the MMF and ``g`` the
+    effective gap: ``F_ddd = -24 k Phi^2 / g^5``, ``F_ddi = 12 k N Phi / g^4``,
+    ``F_dii = -4 k N^2 / g^3``. They set the third-order terms neglected by the
+    linearisation, e.g. the O(f^2) error of a stiffness measured by a central difference.
+    """
+    g = effective_gap(m, delta)
+    phi = mmf(m, i)
+    k = 0.25 * MU0 * m.S
+    return (-24.0 * k * phi**2 / g**5, 12.0 * k * m.N * phi / g**4, -4.0 * k * m.N**2 / g**3)
+
+
 def second_order_terms_taylor(m: HybridMagnet, d_delta, d_i):
     """Exact second-order part of the Taylor expansion of eq. (4) at ``(delta0, 0)`` (N).
 
@@ -464,6 +479,60 @@ def exact_linear_response(m: HybridMagnet, kp, A, V, wavelength, kd=0.0, ki=0.0,
     amp = float(abs(g_i) * A)
     return LinearResponse(omega, amp, float(np.angle(g_i)), float(abs(g_d) * A),
                           float(np.angle(g_d)), 0.5 * amp**2)
+
+
+def third_order_current_change(m: HybridMagnet, kp, A, V, wavelength, kd=0.0, ki=0.0,
+                               tau_i=0.0, M=None) -> float:
+    """Relative change ``|I1 + I3| / |I1| - 1`` of the control current's fundamental on the
+    track of eq. (15) caused by the nonlinearity of eq. (4), to third order in the amplitude.
+
+    Harmonic balance on the loop of :func:`current_transfer_function`: the linear phasors
+    ``D1``, ``I1`` (gap, current at ``omega``) drive the quadratic Taylor terms of eq. (4),
+    whose DC and ``2 omega`` parts act as an extra force on the magnet and give ``D2``, ``I2``
+    through the loop (gap and current per unit force ``-(tau_i s + 1)(s - ki) / char(s)`` and
+    ``-s (kp + kd s) / char(s)``, char of :func:`characteristic_polynomial`); the products of
+    first- and second-order terms and the cubic terms (:func:`force_third_derivatives`) give a
+    force at ``omega``, and ``I3`` is the loop's response to it. For ``x = Re(X e^{j w t})``
+    the ``omega`` part of ``x1 x2`` is ``X1 X2_0 + conj(X1) X2_2 / 2`` and of ``x y z`` it is
+    ``(X Y conj(Z) + X conj(Y) Z + conj(X) Y Z) / 4``. The next correction is fifth order.
+    Parameters as :func:`exact_linear_response`.
+    """
+    M = zero_power_mass(m) if M is None else M
+    K_delta, K_i = displacement_stiffness(m), current_stiffness(m)
+    char = characteristic_polynomial(M, K_delta, K_i, kp, kd, ki, tau_i)
+    num_gap = -np.polymul([tau_i, 1.0], [1.0, -ki])
+    num_current = -np.array([kd, kp, 0.0])
+    if ki == 0.0:  # the PD loop: cancel the common factor s
+        char, num_gap, num_current = char[:-1], -np.array([tau_i, 1.0]), -np.array([kd, kp])
+
+    def per_force(s):
+        c = np.polyval(char, s)
+        return np.polyval(num_gap, s) / c, np.polyval(num_current, s) / c
+
+    s1 = 1j * track_angular_frequency(V, wavelength)
+    h1 = -1j * A                          # A sin(wt) = Re(-j A e^{jwt})
+    d1 = gap_transfer_function(s1, M, K_delta, K_i, kp, kd, ki, tau_i) * h1
+    i1 = current_transfer_function(s1, M, K_delta, K_i, kp, kd, ki, tau_i) * h1
+    f_dd, f_di, f_ii = force_hessian(m)
+    f_ddd, f_ddi, f_dii = force_third_derivatives(m)
+    force_0 = 0.5 * (0.5 * f_dd * abs(d1)**2 + f_di * (d1 * np.conj(i1)).real
+                     + 0.5 * f_ii * abs(i1)**2)
+    force_2 = 0.5 * (0.5 * f_dd * d1**2 + f_di * d1 * i1 + 0.5 * f_ii * i1**2)
+    (gap_0, current_0), (gap_2, current_2) = per_force(0.0), per_force(2 * s1)
+    d2 = (gap_0.real * force_0, gap_2 * force_2)
+    i2 = (current_0.real * force_0, current_2 * force_2)
+
+    def times_second(x1, x2):
+        return x1 * x2[0] + 0.5 * np.conj(x1) * x2[1]
+
+    def cube(x, y, z):
+        return 0.25 * (x * y * np.conj(z) + x * np.conj(y) * z + np.conj(x) * y * z)
+
+    force_3 = (f_dd * times_second(d1, d2) + f_di * (times_second(d1, i2) + times_second(i1, d2))
+               + f_ii * times_second(i1, i2) + f_ddd / 6 * cube(d1, d1, d1)
+               + f_ddi / 2 * cube(d1, d1, i1) + f_dii / 2 * cube(d1, i1, i1))
+    i3 = per_force(s1)[1] * force_3
+    return float(abs(i1 + i3) / abs(i1) - 1.0)
 
 
 def eq17_ratio(m: HybridMagnet, kp, V, wavelength, kd=0.0, ki=0.0, tau_i=0.0, M=None) -> complex:

@@ -34,8 +34,9 @@ def zoh_transition(k: float, m: float, force: float, h: float) -> np.ndarray:
 
 class LinearAmbPlant(PythonSlave):
     """Rotor on the linearised bearing: inputs current commands (A), outputs positions (m),
-    velocities (m/s) and the positions an ideal sensor measures (``x_meas``: no runout). Defaults are paper 002 section 4.3: k_x = k_y = 250 N/mm,
-    k_ix = k_iy = 42 N/A, k_z = 420 N/mm, k_iz = 60 N/A, m = 1 kg (Table 1)."""
+    velocities (m/s) and the positions an ideal sensor measures (``x_meas``: no runout).
+    Defaults are paper 002 section 4.3: k_x = k_y = 250 N/mm, k_ix = k_iy = 42 N/A,
+    k_z = 420 N/mm, k_iz = 60 N/A, m = 1 kg (Table 1)."""
 
     inputs = tuple(Port(f"i_cmd_{a}", "A", 0.0, f"coil current on {a}") for a in AXES)
     outputs = (tuple(Port(a, "m", 0.0, f"rotor position {a}") for a in AXES)

@@ -144,18 +144,20 @@ def design_vssvs(A, B, k1, k2, Q0=None, u0: float = PAPER_U0, units: str = "") -
     return VssvsDesign(A, B, k1, k2, Q0, float(u0), R, Q1, eig0, eig1, checks, k1rk1, v_g, units)
 
 
-def paper_design(u0: float = PAPER_U0, Q0=None) -> VssvsDesign:
+def paper_design(u0: float = PAPER_U0, Q0=None, k1=None, k2=None) -> VssvsDesign:
     """The design of paper 002 section 4.3 on its normalised model, eqs (33)-(34).
 
     A = [[0, 1], [k_x/m, 0]], B = [[0], [k_ix/m]] with k_x = 250 (N/mm), k_ix = 42 N/A, m = 1 kg,
-    k1 = [16, 0.5], k2 = [5, 15]. Q(0) = I reproduces the printed R = [[10.0963, 0.0012],
-    [0.0012, 0.0239]] to all printed digits: with A_hat = [[0, 1], [-w, -d]], w = 422, d = 21,
-    eq (29) gives R12 = 1/(2w) = 0.0011848, R22 = (1 + 2 R12)/(2d) = 0.023866,
-    R11 = w R22 + d R12 = 10.0963. u0 does not enter R; 4 A (rated current) is the default.
+    k1 = [16, 0.5], k2 = [5, 15] (``k1``, ``k2`` replace them, in the same units). Q(0) = I
+    reproduces the printed R = [[10.0963, 0.0012], [0.0012, 0.0239]] to all printed digits: with
+    A_hat = [[0, 1], [-w, -d]], w = 422, d = 21, eq (29) gives R12 = 1/(2w) = 0.0011848,
+    R22 = (1 + 2 R12)/(2d) = 0.023866, R11 = w R22 + d R12 = 10.0963. u0 does not enter R;
+    4 A (rated current) is the default.
     """
     a, b = PAPER_002_AXES["x"].paper_state_space("paper")
-    return design_vssvs(a, b, PAPER_K1, PAPER_K2, Q0, u0,
-                        units="paper 002 normalised: x in mm, time unit T0 = 31.6 ms, u in A")
+    return design_vssvs(a, b, PAPER_K1 if k1 is None else k1, PAPER_K2 if k2 is None else k2,
+                        Q0, u0, units="paper 002 normalised: x in mm, time unit T0 = 31.6 ms, "
+                                      "u in A")
 
 
 def paper_gains_to_si(k, reading: str = "consistent") -> np.ndarray:
@@ -279,10 +281,7 @@ def design_from_args(paper: bool, plant: str | None, axis: str = "x",
         if axis != "x":
             raise ConfigurationError("the paper designs the x axis only (section 4.3); "
                                      "use --plant for y or z")
-        a, b = PAPER_002_AXES["x"].paper_state_space("paper")
-        d = design_vssvs(a, b, PAPER_K1 if k1 is None else k1, PAPER_K2 if k2 is None else k2,
-                         q0, u0, units="paper 002 normalised: x in mm, time unit T0 = 31.6 ms, "
-                                       "u in A")
+        d = paper_design(u0, q0, k1, k2)
         si = (paper_gains_to_si(d.k1), paper_gains_to_si(d.k2))
         return "\n".join([d.format(),
                           f"SI (consistent reading): k1 = [{si[0][0]:.6g} A/m, {si[0][1]:.6g} A s/m],"

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+
 def read_json(path: Path) -> tuple[dict | None, str | None]:
     """``(data, None)`` or ``(None, problem)`` for a JSON object file."""
     try:
@@ -66,19 +67,31 @@ def _number(value) -> float | None:
 
 def _register_metric_modules(run: dict, problems: list) -> None:
     """Import the modules that define the run's scenario-specific metrics (``function =
-    "cosim.maglev_metrics:..."``), so their units and definitions are known to the report."""
+    "cosim.maglev_metrics:..."``), so their units and definitions are known to the report.
+
+    Only ``cosim.*`` modules are imported, as in :meth:`RunData.default`: run.json is untrusted
+    and the report must not run code it names; another module's metrics are shown without unit
+    and definition, with a note saying why.
+    """
     from cosim import metrics as M
     from cosim.errors import ConfigurationError
 
-    table = (run.get("scenario") or {}).get("metrics") or {}
-    for name, entry in table.items():
+    scenario = run.get("scenario")
+    table = scenario.get("metrics") if isinstance(scenario, dict) else None
+    for name, entry in table.items() if isinstance(table, dict) else ():
         for options in entry if isinstance(entry, list) else [entry]:
             function = options.get("function") if isinstance(options, dict) else None
-            if function:
-                try:
-                    M.load_definition(name, function)
-                except ConfigurationError as exc:
-                    problems.append(str(exc))
+            if not function:
+                continue
+            if not str(function).startswith("cosim."):
+                problems.append(f"metric {name!r}: {str(function)!r} is not imported by the "
+                                "report (only cosim.* modules are), so its unit and definition "
+                                "are not shown")
+                continue
+            try:
+                M.load_definition(name, function)
+            except ConfigurationError as exc:
+                problems.append(str(exc))
 
 
 @dataclass

@@ -151,10 +151,11 @@ def _first(metrics: dict, names) -> tuple[str | None, float | None]:
 
 
 def _speed_matches(run: RunData) -> bool:
-    """True if the run spins at the paper's 5000 r/min (within 5 %), from its recorded omega."""
+    """True if the run spins at the paper's 5000 r/min (within 5 %), from its recorded speed or
+    rotor angle, else from the speed its events set; False if neither gives a speed."""
     speed = run.max_speed()
     if speed is None:
-        return run.experiment() == "speed"
+        return False
     return abs(speed - literature.PAPER_002_SPEED) <= 0.05 * literature.PAPER_002_SPEED
 
 
@@ -697,7 +698,8 @@ def run_context(run: RunData, back: str | None, hrefs: dict[str, str]) -> dict:
     events = [(fmt(_float(e.get("time"))), str(e.get("description", ""))) if isinstance(e, dict)
               else ("", str(e)) for e in events]
     return dict(
-        title=f"Run {run.run_id}", run=run, duration=fmt(_float(run.run.get("duration"))), back=back, figures=figs, notes=notes + run.problems,
+        title=f"Run {run.run_id}", run=run, duration=fmt(_float(run.run.get("duration"))),
+        back=back, figures=figs, notes=notes + run.problems,
         contacts=contacts, events=events, metrics=metrics_table(run),
         fmus=[(str(k), v if isinstance(v, dict) else {}) for k, v in fmus.items()],
         versions=run.run.get("versions") if isinstance(run.run.get("versions"), dict) else {},

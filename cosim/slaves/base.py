@@ -19,9 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-CAUSALITIES = ("parameter", "input", "output", "local", "independent", "calculatedParameter")
-
-
 @dataclass(frozen=True)
 class Variable:
     """One real-valued variable of a slave.

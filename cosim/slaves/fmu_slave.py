@@ -31,11 +31,13 @@ import math
 import shutil
 import zipfile
 from collections import deque
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from cosim.errors import ConfigurationError, SlaveError
+from cosim.names import unknown
 from cosim.slaves.base import Slave, Variable
 from cosim.units import UnitError, parse_unit, si_unit
 
@@ -94,6 +96,7 @@ class FmuSlave(Slave):
                 "open it with cosim.slaves.fmu_slave.open_fmu, which picks the interface")
         self.model_description = md
         self.fmi_version = md.fmiVersion
+        self._fmi3 = md.fmiVersion == "3.0"
         self.guid = md.guid
         self.instance_name = instance_name
         self.log: deque[str] = deque(maxlen=200)
@@ -194,11 +197,10 @@ class FmuSlave(Slave):
         input values) and enter initialisation mode at ``start_time`` (s)."""
         from fmpy import extract
 
-        unknown = [k for k in parameters if k not in self._by_name]
-        if unknown:
-            from cosim.names import unknown as unknown_message
-            raise ConfigurationError(unknown_message("parameter", unknown[0],
-                                                     f"FMU {self.path.name!r}", self._by_name))
+        missing = [k for k in parameters if k not in self._by_name]
+        if missing:
+            raise ConfigurationError(unknown("parameter", missing[0], f"FMU {self.path.name!r}",
+                                             self._by_name))
         try:
             self._unzip = extract(str(self.path))
             md = self.model_description
@@ -253,14 +255,15 @@ class FmuSlave(Slave):
         except Exception as exc:
             self.terminate()
             raise ConfigurationError(self._fail("exitInitializationMode", exc)) from None
-        if self.fmi_version == "2.0":
-            self._do_step = self._fmu.fmi2DoStep
-        else:
+        if self._fmi3:
             self._do_step = self._fmu.fmi3DoStep
+            # eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime
             self._flags = [ctypes.c_bool() for _ in range(3)]
             self._last_time = ctypes.c_double()
-            self._flag_refs = [ctypes.byref(f) for f in self._flags] + [
-                ctypes.byref(self._last_time)]
+            self._flag_refs = tuple(ctypes.byref(f) for f in self._flags) + (
+                ctypes.byref(self._last_time),)
+        else:
+            self._do_step = self._fmu.fmi2DoStep
 
     def instantiate(self, start_time: float, parameters: dict[str, float]) -> None:
         self.enter_initialization(start_time, parameters)
@@ -268,15 +271,14 @@ class FmuSlave(Slave):
 
     def do_step(self, t: float, h: float) -> None:
         try:
-            if self.fmi_version == "2.0":
-                self._do_step(self._component, t, h, 1)
-            else:
+            if self._fmi3:
                 self._do_step(self._component, t, h, True, *self._flag_refs)
+            else:
+                self._do_step(self._component, t, h, 1)
         except Exception as exc:
             raise SlaveError(self.name, t, self._fail(f"doStep(t={t:.9g}, h={h:.9g})", exc,
-                                                 named=False)) \
-                from None
-        if self.fmi_version == "3.0" and self._flags[1].value:
+                                                      named=False)) from None
+        if self._fmi3 and self._flags[1].value:
             raise SlaveError(self.name, t, f"FMU {self.path.name!r} asked to terminate the "
                              f"simulation; FMU says: {self.last_messages()}")
 
@@ -310,67 +312,59 @@ class FmuSlave(Slave):
             return None, None
         return scale, offset
 
-    def _native(self, refs):
-        vr_type = ctypes.c_uint32 * len(refs)
-        vr = vr_type(*[int(r) for r in refs])
+    def _native(self, refs, setter: bool):
+        """The FMI get or set call for ``refs`` bound to a preallocated raw buffer, and that
+        buffer: ``call()`` moves the values between the FMU and ``raw`` (FMU units)."""
         if self._fmu is None:
             raise SlaveError(self.name, math.nan, f"FMU {self.path.name!r} is not instantiated")
-        if self.fmi_version == "2.0":
-            return vr, self._fmu.fmi2GetReal, self._fmu.fmi2SetReal
-        return vr, self._fmu.fmi3GetFloat64, self._fmu.fmi3SetFloat64
-
-    def real_reader(self, refs: np.ndarray):
-        """A function returning the SI values of ``refs`` in a reused array (hot path)."""
-        vr, get, _ = self._native(refs)
         n = len(refs)
+        vr = (ctypes.c_uint32 * n)(*[int(r) for r in refs])
         raw = np.zeros(n)
         ptr = raw.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         component = self._fmu.component
+        if self._fmi3:
+            fn = self._fmu.fmi3SetFloat64 if setter else self._fmu.fmi3GetFloat64
+            return partial(fn, component, vr, n, ptr, n), raw
+        fn = self._fmu.fmi2SetReal if setter else self._fmu.fmi2GetReal
+        return partial(fn, component, vr, n, ptr), raw
+
+    def real_reader(self, refs: np.ndarray):
+        """A function returning the SI values of ``refs`` in a reused array (hot path)."""
+        get, raw = self._native(refs, setter=False)
         scale, offset = self._conversion(refs)
-        three = self.fmi_version == "3.0"
         if scale is None:
-            if three:
-                def read():
-                    get(component, vr, n, ptr, n)
-                    return raw
-            else:
-                def read():
-                    get(component, vr, n, ptr)
-                    return raw
+            def read():
+                get()
+                return raw
             return read
-        out = np.zeros(n)
+        out = np.zeros(len(refs))
+        multiply, add = np.multiply, np.add
 
         def read_scaled():
-            if three:
-                get(component, vr, n, ptr, n)
-            else:
-                get(component, vr, n, ptr)
-            np.multiply(raw, scale, out=out)
-            np.add(out, offset, out=out)
+            get()
+            multiply(raw, scale, out=out)
+            add(out, offset, out=out)
             return out
         return read_scaled
 
     def real_writer(self, refs: np.ndarray):
         """A function setting ``refs`` to SI values (hot path)."""
-        vr, _, put = self._native(refs)
-        n = len(refs)
-        raw = np.zeros(n)
-        ptr = raw.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        component = self._fmu.component
+        put, raw = self._native(refs, setter=True)
         scale, offset = self._conversion(refs)
-        three = self.fmi_version == "3.0"
+        if scale is None:
+            copyto = np.copyto
 
-        def write(values):
-            if scale is None:
-                raw[:] = values
-            else:
-                np.subtract(values, offset, out=raw)
-                np.divide(raw, scale, out=raw)
-            if three:
-                put(component, vr, n, ptr, n)
-            else:
-                put(component, vr, n, ptr)
-        return write
+            def write(values):
+                copyto(raw, values)
+                put()
+            return write
+        subtract, divide = np.subtract, np.divide
+
+        def write_scaled(values):
+            subtract(values, offset, out=raw)
+            divide(raw, scale, out=raw)
+            put()
+        return write_scaled
 
     def get_real(self, refs: np.ndarray) -> np.ndarray:
         try:

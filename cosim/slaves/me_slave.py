@@ -5,7 +5,8 @@ slave) and fmpy's CVODE (BDF, variable order and step) integrates the FMU's deri
 events found by CVODE's root finding on the event indicators, time events and step events
 requested by ``completedIntegratorStep`` are handled with an event iteration, after which the
 solver restarts. Input changes at a communication point restart the solver too, since the
-right-hand side jumps there.
+right-hand side jumps there, after an event iteration (an input change is an external event:
+the model may switch modes on it).
 """
 from __future__ import annotations
 
@@ -70,7 +71,6 @@ class ModelExchangeSlave(FmuSlave):
         md = self.model_description
         fmu = self._fmu
         three = self.fmi_version == "3.0"
-        self._time = self._start_time
         self._solver = CVodeSolver(
             nx=md.numberOfContinuousStates, nz=md.numberOfEventIndicators,
             get_x=fmu.getContinuousStates, set_x=fmu.setContinuousStates,
@@ -80,8 +80,9 @@ class ModelExchangeSlave(FmuSlave):
             relativeTolerance=self.rtol, maxNumSteps=100_000)
 
     def enter_initialization(self, start_time, parameters):
-        self._start_time = start_time
+        self._start_time = self._time = start_time
         self._next_event_time = math.inf
+        self._inputs_changed = False
         super().enter_initialization(start_time, parameters)
 
     def _event_iteration(self) -> bool:
@@ -96,7 +97,7 @@ class ModelExchangeSlave(FmuSlave):
                     self._fmu.updateDiscreteStates()
             changed |= bool(values_changed)
             if terminate:
-                raise SlaveError(self.name, self._time if hasattr(self, "_time") else math.nan,
+                raise SlaveError(self.name, self._time,
                                  f"FMU {self.path.name!r} asked to terminate; FMU says: "
                                  f"{self.last_messages()}")
             self._next_event_time = next_time if defined else math.inf
@@ -118,10 +119,18 @@ class ModelExchangeSlave(FmuSlave):
         try:
             fmu, solver = self._fmu, self._solver
             fmu.setTime(t)
-            if getattr(self, "_inputs_changed", False):
+            if self._inputs_changed:
+                # New inputs at a communication point are an external event (FMI 2.0 ME):
+                # the model may switch modes on them (a contact released by a new pull)
+                # before the solver restarts from the jump.
+                fmu.enterEventMode()
+                self._event_iteration()
+                fmu.enterContinuousTimeMode()
                 solver.reset(t)
                 self._inputs_changed = False
             time = t
+            # A solver step that ends within rounding of ``end`` has reached it; without the
+            # margin the loop would ask CVODE for a step of a few ulps.
             while time < end - 1e-12 * max(1.0, abs(end)):
                 target = min(end, self._next_event_time)
                 state_event, _, time = solver.step(time, target)

@@ -84,6 +84,9 @@ class PythonSlave(Slave):
                 raise ConfigurationError(unknown("parameter", key, f"slave {self.name!r}",
                                                  self._param_ref))
             self.values[self._param_ref[key]] = float(value)
+        self._refresh_p()
+
+    def _refresh_p(self) -> None:
         self.p = SimpleNamespace(**{k: float(self.values[i]) for k, i in self._param_ref.items()})
 
     def instantiate(self, start_time: float, parameters: dict[str, float]) -> None:
@@ -100,8 +103,7 @@ class PythonSlave(Slave):
     def set_real(self, refs: np.ndarray, values: np.ndarray) -> None:
         self.values[refs] = values
         if len(refs) and np.min(refs) < len(self._param_ref):
-            self.p = SimpleNamespace(**{k: float(self.values[i])
-                                        for k, i in self._param_ref.items()})
+            self._refresh_p()
             self.parameters_changed()
 
     def parameters_changed(self) -> None:
@@ -121,7 +123,8 @@ class PythonSlave(Slave):
         return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in ("inp", "out")})
 
     def set_state(self, state) -> None:
+        # Restored into the same ``values`` array: the master holds views of it for the run.
+        values = self.values
         self.__dict__.update(copy.deepcopy(state))
-        n_p, n_i = len(self._param_ref), len(self.inputs)
-        self.inp = self.values[n_p:n_p + n_i]
-        self.out = self.values[n_p + n_i:]
+        values[:] = self.values
+        self.values = values

@@ -22,23 +22,13 @@
 #endif
 #define MU0 (4e-7 * M_PI)
 
-#define R(name, unit, disp, desc, start, caus, var, init) \
-    {#name, vr_##name, VT_REAL, caus, var, init, unit, disp, desc, start, \
-     offsetof(ModelData, name), COSIM_NOT_STATE}
-#define PAR(name, unit, disp, desc, start) \
-    R(name, unit, disp, desc, start, CAUSALITY_PARAMETER, VARIABILITY_FIXED, INITIAL_EXACT)
-#define IN(name, unit, disp, desc) \
-    R(name, unit, disp, desc, 0.0, CAUSALITY_INPUT, VARIABILITY_CONTINUOUS, INITIAL_NONE)
-#define OUT(name, unit, disp, desc) \
-    R(name, unit, disp, desc, 0.0, CAUSALITY_OUTPUT, VARIABILITY_CONTINUOUS, INITIAL_CALCULATED)
+#define PAR COSIM_PARAMETER
+#define IN COSIM_INPUT
+#define OUT(name, unit, disp, desc) COSIM_OUTPUT(name, unit, disp, desc, COSIM_NOT_STATE)
 /* nominal: the typical magnitude that scales the integrators' absolute tolerance. */
 #define STATE(name, k, unit, disp, desc, nominal) \
-    {#name, vr_##name, VT_REAL, CAUSALITY_OUTPUT, VARIABILITY_CONTINUOUS, INITIAL_CALCULATED, \
-     unit, disp, desc, 0.0, offsetof(ModelData, name), COSIM_STATE_NOMINAL(k, nominal)}
-#define DER(name, k, unit) \
-    {"der(" #name ")", vr_der_##name, VT_REAL, CAUSALITY_LOCAL, VARIABILITY_CONTINUOUS, \
-     INITIAL_CALCULATED, unit, "", "time derivative of " #name, 0.0, \
-     offsetof(ModelData, der_##name), COSIM_DERIVATIVE(k)}
+    COSIM_OUTPUT(name, unit, disp, desc, COSIM_STATE_NOMINAL(k, nominal))
+#define DER(name, k, unit) COSIM_DERIVATIVE_OF(name, k, unit, "time derivative of " #name)
 
 const ModelVariable model_variables[] = {
     IN(i_cmd_x, "A", "", "current command, x axis (negative pushes +x, eq. 2)"),
@@ -291,10 +281,13 @@ static double clip(double v, double lim) { return v > lim ? lim : (v < -lim ? -l
 /* ---- the model.h interface -------------------------------------------------------------------- */
 
 #define FAIL(...) do { snprintf(msg, len, __VA_ARGS__); return 1; } while (0)
+/* unit is the display unit the value is scaled to ("" if dimensionless). */
 #define POSITIVE(name, unit, scale, what) \
-    if (!(m->name > 0.0)) FAIL("Variable \"" #name "\" (%g " unit ") must be > 0 (%s)", m->name * (scale), what)
+    if (!(m->name > 0.0)) FAIL("Variable \"" #name "\" (%g%s" unit ") must be > 0 (%s)", \
+                               m->name * (scale), unit[0] ? " " : "", what)
 #define NONNEGATIVE(name, unit, scale, what) \
-    if (!(m->name >= 0.0)) FAIL("Variable \"" #name "\" (%g " unit ") must be >= 0 (%s)", m->name * (scale), what)
+    if (!(m->name >= 0.0)) FAIL("Variable \"" #name "\" (%g%s" unit ") must be >= 0 (%s)", \
+                                m->name * (scale), unit[0] ? " " : "", what)
 
 int model_check_parameters(const ModelData *m, char *msg, size_t len)
 {
@@ -337,11 +330,14 @@ int model_check_parameters(const ModelData *m, char *msg, size_t len)
     NONNEGATIVE(unbalance, "um", 1e6, "unbalance eccentricity");
     NONNEGATIVE(runout_radial, "um", 1e6, "runout amplitude");
     NONNEGATIVE(runout_axial, "um", 1e6, "runout amplitude");
-    if (!(hypot(m->x0, m->y0) < m->g0))
-        FAIL("Variables \"x0\", \"y0\" (radius %g mm) must be inside the air gap g0 (%g mm)",
-             hypot(m->x0, m->y0) * 1e3, m->g0 * 1e3);
-    if (!(fabs(m->z0) < m->g0))
-        FAIL("Variable \"z0\" (%g mm) must be inside the air gap g0 (%g mm)", m->z0 * 1e3, m->g0 * 1e3);
+    /* The rotor starts free or resting on the auxiliary bearing, not pressed into it. */
+    if (!(hypot(m->x0, m->y0) <= m->clearance_radial))
+        FAIL("Variables \"x0\", \"y0\" (radius %g mm) must be within the radial clearance "
+             "clearance_radial (%g mm) of the auxiliary bearing", hypot(m->x0, m->y0) * 1e3,
+             m->clearance_radial * 1e3);
+    if (!(fabs(m->z0) <= m->clearance_axial))
+        FAIL("Variable \"z0\" (%g mm) must be within the axial clearance clearance_axial "
+             "(%g mm) of the auxiliary bearing", m->z0 * 1e3, m->clearance_axial * 1e3);
     return 0;
 }
 
@@ -366,7 +362,7 @@ void model_derivatives(ModelData *m, double t)
     double fm[3], fa[3], ft[3];
     all_forces(m, fm, fa, ft);
     m->der_x = m->v_x; m->der_y = m->v_y; m->der_z = m->v_z;
-    /* Rotor dynamics, eq (2): m x'' = F (gravity G on z). */
+    /* Rotor dynamics, eq (2): m q'' = F_q; z points up, so the weight G enters as -m g. */
     m->der_v_x = ft[0] / m->m;
     m->der_v_y = ft[1] / m->m;
     m->der_v_z = ft[2] / m->m;
@@ -406,9 +402,13 @@ void model_event_indicators(const ModelData *m, double t, double *z)
     }
 }
 
-/* Sign of the force pressing the rotor into contact j with that contact's own force absent:
- * it decides a rotor at rest exactly at the clearance (the liftoff start), where penetration
- * and its rate are both zero and a root finder sees no crossing. */
+/* Is the rotor pressed into contact j? Decides a rotor at rest exactly at the clearance (the
+ * liftoff start), where penetration and its rate are both zero, so that contact's own force is
+ * zero and its indicator gives no sign. The indicator stays exactly 0 there, and leaving an
+ * exact 0 is no sign change for a root finder: the shared layer re-runs the event update at
+ * each communication point (CS) and on a step event when an indicator leaves 0 (ME), so a
+ * pull that arrives later (an input change) releases the rotor instead of the contact holding
+ * it with a negative normal force. */
 static int pressing(const ModelData *m, int j)
 {
     double fm[3], fa[3], ft[3];

@@ -13,19 +13,10 @@
 #define MU0 (4e-7 * 3.14159265358979323846) /* vacuum permeability [H/m] */
 #define USE_DELTA0 (-1.0)                    /* delta_init sentinel: start at delta0 */
 
-#define F(field) offsetof(ModelData, field)
-#define PAR(name, unit, disp, desc, start) \
-    {#name, vr_##name, VT_REAL, CAUSALITY_PARAMETER, VARIABILITY_FIXED, INITIAL_EXACT, unit, disp, \
-     desc, start, F(name), COSIM_NOT_STATE}
-#define INPUT(name, unit, disp, desc) \
-    {#name, vr_##name, VT_REAL, CAUSALITY_INPUT, VARIABILITY_CONTINUOUS, INITIAL_NONE, unit, disp, \
-     desc, 0.0, F(name), COSIM_NOT_STATE}
-#define OUTPUT(name, unit, disp, desc, kind) \
-    {#name, vr_##name, VT_REAL, CAUSALITY_OUTPUT, VARIABILITY_CONTINUOUS, INITIAL_CALCULATED, unit, \
-     disp, desc, 0.0, F(name), kind}
-#define DER(name, unit, desc, k) \
-    {"der(" #name ")", vr_der_##name, VT_REAL, CAUSALITY_LOCAL, VARIABILITY_CONTINUOUS, \
-     INITIAL_CALCULATED, unit, "", desc, 0.0, F(der_##name), COSIM_DERIVATIVE(k)}
+#define PAR COSIM_PARAMETER
+#define INPUT COSIM_INPUT
+#define OUTPUT COSIM_OUTPUT
+#define DER(name, unit, desc, k) COSIM_DERIVATIVE_OF(name, k, unit, desc)
 
 const ModelVariable model_variables[] = {
     PAR(N, "1", "", "Number of coil turns", 750),
@@ -41,8 +32,8 @@ const ModelVariable model_variables[] = {
     PAR(k_stop, "N/m", "", "Stiffness of the mechanical stop (magnet touching the track)", 1e9),
     PAR(c_stop, "N.s/m", "", "Damping of the mechanical stop (about critical for M = 1123 kg)", 2e6),
     {"M", vr_M, VT_REAL, CAUSALITY_CALCULATED_PARAMETER, VARIABILITY_FIXED, INITIAL_CALCULATED,
-     "kg", "", "Suspended mass: zero-power mass F'(delta0, i=0)/g, eq. (4)", 0.0, F(M),
-     COSIM_NOT_STATE},
+     "kg", "", "Suspended mass: zero-power mass F'(delta0, i=0)/g, eq. (4)", 0.0,
+     offsetof(ModelData, M), COSIM_NOT_STATE},
     INPUT(i_cmd, "A", "", "Coil current command (input of the current loop)"),
     INPUT(h, "m", "mm", "Track surface height, up positive (track irregularity, eq. (15))"),
     INPUT(h_dot, "m/s", "mm/s", "Track surface velocity dh/dt (0 if not supplied)"),
@@ -86,7 +77,8 @@ static double stop_force(const ModelData *m, double delta, double delta_dot)
 
 #define REQUIRE(cond, name, value, unit, rule)                                               \
     if (!(cond)) {                                                                           \
-        snprintf(msg, len, "Variable \"%s\" (%g %s) must be %s", name, value, unit, rule); \
+        snprintf(msg, len, "Variable \"%s\" (%g%s%s) must be %s", name, value,            \
+                 unit[0] ? " " : "", unit, rule);                                            \
         return 1;                                                                            \
     }
 
@@ -113,9 +105,7 @@ int model_check_parameters(const ModelData *m, char *msg, size_t len)
  * delta0 with i = 0, M = F'(delta0, 0)/g. */
 void model_calculate_parameters(ModelData *m)
 {
-    ModelData free_gap = *m;
-    free_gap.in_contact = 0;
-    m->M = levitation_force(&free_gap, m->delta0, 0.0) / m->g;
+    m->M = levitation_force(m, m->delta0, 0.0) / m->g;
 }
 
 /* Magnet at rest at delta_init below the track; the current loop starts settled
@@ -166,9 +156,7 @@ int model_event_update(ModelData *m, double t)
 {
     (void)t;
     double delta = m->h - m->y;
-    ModelData free_gap = *m;
-    free_gap.in_contact = 0;
-    double net_up = levitation_force(&free_gap, 0.0, m->i) - m->M * m->g - m->f_load;
+    double net_up = levitation_force(m, 0.0, m->i) - m->M * m->g - m->f_load;
     m->in_contact = delta < 0.0 || (delta == 0.0 && net_up > 0.0);
     return 0;
 }

@@ -87,6 +87,25 @@ typedef struct {
 #define COSIM_STATE_NOMINAL(k, nominal) (k), -1, (nominal)
 #define COSIM_DERIVATIVE(k) -1, (k)
 
+/* Table rows for a double field `name` of ModelData whose value reference is vr_<name>;
+ * the trailing arguments are COSIM_NOT_STATE, COSIM_STATE_NOMINAL(k, nominal), ... */
+#define COSIM_REAL(name, causality, variability, initial, unit, display, desc, start, ...)      \
+    {#name, vr_##name, VT_REAL, causality, variability, initial, unit, display, desc, start, \
+     offsetof(ModelData, name), __VA_ARGS__}
+#define COSIM_PARAMETER(name, unit, display, desc, start)                                     \
+    COSIM_REAL(name, CAUSALITY_PARAMETER, VARIABILITY_FIXED, INITIAL_EXACT, unit, display, desc, \
+               start, COSIM_NOT_STATE)
+#define COSIM_INPUT(name, unit, display, desc)                                                 \
+    COSIM_REAL(name, CAUSALITY_INPUT, VARIABILITY_CONTINUOUS, INITIAL_NONE, unit, display, desc, \
+               0.0, COSIM_NOT_STATE)
+#define COSIM_OUTPUT(name, unit, display, desc, ...)                                           \
+    COSIM_REAL(name, CAUSALITY_OUTPUT, VARIABILITY_CONTINUOUS, INITIAL_CALCULATED, unit, display, \
+               desc, 0.0, __VA_ARGS__)
+/* d(name)/dt, state k: the field der_<name>, value reference vr_der_<name>. */
+#define COSIM_DERIVATIVE_OF(name, k, unit, desc)                                               \
+    {"der(" #name ")", vr_der_##name, VT_REAL, CAUSALITY_LOCAL, VARIABILITY_CONTINUOUS,        \
+     INITIAL_CALCULATED, unit, "", desc, 0.0, offsetof(ModelData, der_##name), COSIM_DERIVATIVE(k)}
+
 /* ---- what model.c must define ------------------------------------------------ */
 
 /* The variable table, in the order of the XML (any order of value references). */
@@ -121,9 +140,12 @@ void model_outputs(ModelData *m, double t);
 void model_event_indicators(const ModelData *m, double t, double *z);
 
 /* Event update, called at a located indicator crossing (CS: by the embedded
- * integrator; ME: from fmi2NewDiscreteStates) and once at the end of
- * initialisation: switch discrete modes (e.g. contact on/off) from the current
- * states. Return nonzero if it changed any continuous state field. */
+ * integrator; ME: from fmi2NewDiscreteStates), once at the end of initialisation,
+ * at the start of every fmi2DoStep (the inputs may have jumped) and on the ME step
+ * event raised when an indicator leaves an exact 0: switch discrete modes (e.g.
+ * contact on/off) from the current states and inputs. It must leave a mode that is
+ * consistent with them unchanged. Return nonzero if it changed any continuous state
+ * field. */
 int model_event_update(ModelData *m, double t);
 
 /* ---- exported for the build and the tests (implemented in fmus/src/) ---------- */

@@ -3,6 +3,7 @@
  * ctypes to write modelDescription.xml, and by the tests to check the XML against
  * the binary. The variable table in model.c is the only source of truth.
  */
+#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -20,7 +21,6 @@ static void put(const char *fmt, ...)
 #endif
     ;
 
-#include <stdarg.h>
 static void put(const char *fmt, ...)
 {
     va_list ap;

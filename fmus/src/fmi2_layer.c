@@ -51,6 +51,15 @@ void cosim_log(Instance *c, fmi2Status status, const char *category, const char 
     c->cb.logger(c->cb.componentEnvironment, c->instance_name, status, category, msg);
 }
 
+/* Array length given to an ME function = the model's count, else a logged error. */
+static int size_ok(Instance *c, const char *fn, size_t n, int expected, const char *what)
+{
+    if (n == (size_t)expected) return 1;
+    cosim_log(c, fmi2Error, "logStatusError", "%s: %zu values requested, the model has %d %s", fn, n,
+              expected, what);
+    return 0;
+}
+
 static void *field(Instance *c, const ModelVariable *v, int solver)
 {
     char *base = solver ? (char *)&c->s.solver : (char *)&c->s.m;
@@ -315,6 +324,17 @@ fmi2Status fmi2Reset(fmi2Component comp)
 
 /* ---- get / set ---------------------------------------------------------------- */
 
+/* The variable of value reference vr and the given type, or NULL with a logged error. */
+static const ModelVariable *lookup(Instance *c, fmi2ValueReference vr, VarType type, const char *fn,
+                                   int *solver)
+{
+    const ModelVariable *v = find(vr, solver);
+    if (v && v->type == type) return v;
+    cosim_log(c, fmi2Error, "logStatusError", "%s: no %s variable with value reference %u", fn,
+              type == VT_REAL ? "Real" : "Integer", (unsigned)vr);
+    return NULL;
+}
+
 static fmi2Status get_values(Instance *c, const fmi2ValueReference vr[], size_t nvr, void *out,
                              VarType type, const char *fn)
 {
@@ -323,12 +343,8 @@ static fmi2Status get_values(Instance *c, const fmi2ValueReference vr[], size_t 
     if (c->s.phase != PHASE_ERROR) update_derived(c);
     for (size_t i = 0; i < nvr; i++) {
         int solver;
-        const ModelVariable *v = find(vr[i], &solver);
-        if (!v || v->type != type) {
-            cosim_log(c, fmi2Error, "logStatusError", "%s: no %s variable with value reference %u",
-                      fn, type == VT_REAL ? "Real" : "Integer", (unsigned)vr[i]);
-            return fmi2Error;
-        }
+        const ModelVariable *v = lookup(c, vr[i], type, fn, &solver);
+        if (!v) return fmi2Error;
         void *p = field(c, v, solver);
         if (type == VT_REAL) ((fmi2Real *)out)[i] = *(double *)p;
         else ((fmi2Integer *)out)[i] = *(int *)p;
@@ -356,12 +372,8 @@ static fmi2Status set_values(Instance *c, const fmi2ValueReference vr[], size_t 
     int tunable_changed = 0;
     for (size_t i = 0; i < nvr; i++) {
         int solver;
-        const ModelVariable *v = find(vr[i], &solver);
-        if (!v || v->type != type) {
-            cosim_log(c, fmi2Error, "logStatusError", "%s: no %s variable with value reference %u",
-                      fn, type == VT_REAL ? "Real" : "Integer", (unsigned)vr[i]);
-            return fmi2Error;
-        }
+        const ModelVariable *v = lookup(c, vr[i], type, fn, &solver);
+        if (!v) return fmi2Error;
         double x = type == VT_REAL ? ((const fmi2Real *)in)[i] : (double)((const fmi2Integer *)in)[i];
         int settable = v->causality == CAUSALITY_INPUT ||
                        (v->causality == CAUSALITY_PARAMETER &&
@@ -409,36 +421,35 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
 }
 
 /* No Boolean or String variables: only empty requests succeed. */
+static fmi2Status no_variables_of_type(fmi2Component comp, size_t nvr, const char *fn, const char *type)
+{
+    if (nvr == 0) return fmi2OK;
+    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "%s: this model has no %s variables", fn, type);
+    return fmi2Error;
+}
+
 fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
     (void)vr; (void)value;
-    if (nvr == 0) return fmi2OK;
-    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "fmi2GetBoolean: this model has no Boolean variables");
-    return fmi2Error;
+    return no_variables_of_type(comp, nvr, "fmi2GetBoolean", "Boolean");
 }
 
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     (void)vr; (void)value;
-    if (nvr == 0) return fmi2OK;
-    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "fmi2GetString: this model has no String variables");
-    return fmi2Error;
+    return no_variables_of_type(comp, nvr, "fmi2GetString", "String");
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
     (void)vr; (void)value;
-    if (nvr == 0) return fmi2OK;
-    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "fmi2SetBoolean: this model has no Boolean variables");
-    return fmi2Error;
+    return no_variables_of_type(comp, nvr, "fmi2SetBoolean", "Boolean");
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
     (void)vr; (void)value;
-    if (nvr == 0) return fmi2OK;
-    cosim_log((Instance *)comp, fmi2Error, "logStatusError", "fmi2SetString: this model has no String variables");
-    return fmi2Error;
+    return no_variables_of_type(comp, nvr, "fmi2SetString", "String");
 }
 
 /* ---- FMU state ---------------------------------------------------------------- */
@@ -579,10 +590,17 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp)
 {
     Instance *c = (Instance *)comp;
     if (!in_phase(c, "fmi2EnterContinuousTimeMode", P(PHASE_EVENT))) return fmi2Error;
+#if N_EVENT_INDICATORS > 0
+    model_event_indicators(&c->s.m, c->s.time, c->s.z_last);
+#endif
     c->s.phase = PHASE_STEP;
     return fmi2OK;
 }
 
+/* A step event when an indicator leaves an exact zero: CVODE masks indicators that are zero
+ * where it starts and reports no root when they move off, yet the mode chosen there (a rotor
+ * at rest exactly at the clearance) may no longer hold, e.g. after an input change. The same
+ * case is an event at each communication point of the CS interface (fmi2DoStep). */
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
 {
@@ -592,6 +610,13 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetFMUS
     c->s.n_steps++;
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
+#if N_EVENT_INDICATORS > 0
+    double z[COSIM_NZ];
+    model_event_indicators(&c->s.m, c->s.time, z);
+    for (int j = 0; j < N_EVENT_INDICATORS; j++)
+        if (c->s.z_last[j] == 0.0 && z[j] != 0.0) *enterEventMode = fmi2True;
+    memcpy(c->s.z_last, z, sizeof z);
+#endif
     return fmi2OK;
 }
 
@@ -607,11 +632,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
 {
     Instance *c = (Instance *)comp;
     if (!in_phase(c, "fmi2SetContinuousStates", P(PHASE_STEP) | P(PHASE_EVENT))) return fmi2Error;
-    if (nx != N_STATES) {
-        cosim_log(c, fmi2Error, "logStatusError", "fmi2SetContinuousStates: nx = %zu, model has %d states",
-                  nx, N_STATES);
-        return fmi2Error;
-    }
+    if (!size_ok(c, "fmi2SetContinuousStates", nx, N_STATES, "states")) return fmi2Error;
     for (size_t i = 0; i < model_n_variables; i++) {
         int k = model_variables[i].state;
         if (k >= 0 && !isfinite(x[k])) {
@@ -628,16 +649,18 @@ fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t
 {
     Instance *c = (Instance *)comp;
     if (!in_phase(c, "fmi2GetDerivatives", RUNNING | P(PHASE_TERMINATED))) return fmi2Error;
-    if (nx != N_STATES) return fmi2Error;
+    if (!size_ok(c, "fmi2GetDerivatives", nx, N_STATES, "states")) return fmi2Error;
     if (N_STATES == 0) return fmi2OK;
     model_derivatives(&c->s.m, c->s.time);
     cosim_get_derivatives(&c->s.m, derivatives);
-    for (size_t i = 0; i < nx; i++)
-        if (!isfinite(derivatives[i])) {
-            cosim_log(c, fmi2Error, "logStatusError", "Derivative of state %zu is not finite at t = %.17g s",
-                      i, c->s.time);
+    for (size_t i = 0; i < model_n_variables; i++) {
+        int k = model_variables[i].derivative;
+        if (k >= 0 && !isfinite(derivatives[k])) {
+            cosim_log(c, fmi2Error, "logStatusError", "Derivative \"%s\" is not finite at t = %.17g s",
+                      model_variables[i].name, c->s.time);
             return fmi2Error;
         }
+    }
     return fmi2OK;
 }
 
@@ -645,7 +668,7 @@ fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[]
 {
     Instance *c = (Instance *)comp;
     if (!in_phase(c, "fmi2GetEventIndicators", RUNNING | P(PHASE_TERMINATED))) return fmi2Error;
-    if (ni != N_EVENT_INDICATORS) return fmi2Error;
+    if (!size_ok(c, "fmi2GetEventIndicators", ni, N_EVENT_INDICATORS, "event indicators")) return fmi2Error;
 #if N_EVENT_INDICATORS > 0
     model_event_indicators(&c->s.m, c->s.time, eventIndicators);
 #else
@@ -658,15 +681,15 @@ fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
 {
     Instance *c = (Instance *)comp;
     if (!in_phase(c, "fmi2GetContinuousStates", RUNNING | P(PHASE_TERMINATED))) return fmi2Error;
-    if (nx != N_STATES) return fmi2Error;
+    if (!size_ok(c, "fmi2GetContinuousStates", nx, N_STATES, "states")) return fmi2Error;
     cosim_get_states(&c->s.m, x);
     return fmi2OK;
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nominal[], size_t nx)
 {
-    (void)comp;
-    if (nx != N_STATES) return fmi2Error;
+    Instance *c = (Instance *)comp;
+    if (!c || !size_ok(c, "fmi2GetNominalsOfContinuousStates", nx, N_STATES, "states")) return fmi2Error;
     if (N_STATES > 0) cosim_get_nominals(x_nominal);
     return fmi2OK;
 }
@@ -699,22 +722,22 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     Instance *c = (Instance *)comp;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!in_phase(c, "fmi2DoStep", P(PHASE_STEP))) return fmi2Error;
-    if (!(communicationStepSize > 0.0) || !isfinite(currentCommunicationPoint)) {
-        cosim_log(c, fmi2Error, "logStatusError", "fmi2DoStep: step size %g s must be > 0",
-                  communicationStepSize);
+    if (!(communicationStepSize > 0.0 && isfinite(communicationStepSize)) ||
+        !isfinite(currentCommunicationPoint)) {
+        cosim_log(c, fmi2Error, "logStatusError",
+                  "fmi2DoStep: communication point %g s must be finite and step size %g s > 0",
+                  currentCommunicationPoint, communicationStepSize);
         return fmi2Error;
     }
     /* The master's communication points are authoritative (t0 + k*h, not accumulated). */
     c->s.time = currentCommunicationPoint;
-    for (size_t i = 0; i < model_n_variables; i++)
-        if (model_variables[i].causality == CAUSALITY_INPUT) {
-            double u = value_of(c, &model_variables[i], 0);
-            if (!isfinite(u)) {
-                cosim_log(c, fmi2Error, "logStatusError", "Input \"%s\" (%g) must be finite",
-                          model_variables[i].name, u);
-                return fail(c);
-            }
-        }
+    /* Inputs jump at communication points, an external event (FMI 2.0 section 3.1): a mode
+     * chosen on a switching surface with the old inputs (a rotor at rest exactly at the
+     * clearance, held because it was pressed in) must be decided again with the new ones,
+     * since leaving an indicator that is exactly zero is no sign change the integrator sees.
+     * At a consistent state the update changes nothing. (NaN inputs never get here: set_values
+     * and the initialisation check reject them.) */
+    model_event_update(&c->s.m, c->s.time);
     if (cosim_integrate(c, currentCommunicationPoint + communicationStepSize) != fmi2OK) return fail(c);
     model_outputs(&c->s.m, c->s.time);
     return fmi2OK;

@@ -38,7 +38,9 @@ typedef struct {
     double h_internal;    /* last accepted/proposed internal step, reused by the next DoStep */
     Phase phase;
     long n_steps;         /* accepted internal steps since instantiation (diagnostics) */
-    long n_events;        /* located indicator crossings since instantiation */
+    long n_events;        /* event updates since instantiation: located crossings (CS),
+                             fmi2NewDiscreteStates calls (ME); diagnostics */
+    double z_last[COSIM_NZ];  /* ME: indicators at the last completed step (step events) */
 } InstanceState;
 
 typedef struct {

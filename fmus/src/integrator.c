@@ -4,8 +4,9 @@
  * Dormand-Prince 5(4) (Dormand & Prince 1980; coefficients, error estimate and
  * the 4th-order dense output as in Hairer, Norsett & Wanner, "Solving Ordinary
  * Differential Equations I", section II.5 and code DOPRI5), local extrapolation,
- * mixed error norm |err_i| / (atol*nominal_i + rtol*|x_i|) (RMS over states), PI-free step-size controller with safety
- * factor 0.9 and limits [0.2, 5]. Inputs are held over the communication step.
+ * mixed error norm |err_i| / (atol*nominal_i + rtol*|x_i|) (RMS over states), elementary
+ * (not PI) step-size controller with safety factor 0.9 and limits [0.2, 5]. Inputs are held
+ * over the communication step.
  *
  * Events: after each accepted step the event indicators are evaluated at the new
  * state with the discrete modes frozen; if one changes sign, the crossing is
@@ -167,7 +168,7 @@ fmi2Status cosim_integrate(Instance *c, double t_end)
             return fmi2Error;
         }
         double err = dopri_step(m, t, h_try, &st, sv, nominal);
-        if (!(err == err)) err = 1e10;  /* NaN stage: treat as rejected, shrink */
+        if (isnan(err)) err = 1e10;  /* a NaN stage (trial state outside the model): reject, shrink */
         double fac = err > 0.0 ? SAFETY * pow(err, -0.2) : FAC_MAX;
         fac = fmin(FAC_MAX, fmax(FAC_MIN, fac));
         if (err > 1.0) {

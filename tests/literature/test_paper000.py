@@ -140,6 +140,25 @@ DIRECTIONS = [(1e-3, 0.0), (0.0, 2.0), (1e-3, 8.96), (-1e-3, 3.0), (2e-3, -4.0)]
 DIRECTION_IDS = ["gap-only", "current-only", "along-kp", "mixed-1", "mixed-2"]
 
 
+@pytest.mark.parametrize("dm,ratio", DESIGNS, ids=DESIGN_IDS)
+@pytest.mark.parametrize("delta,i", [(0.010, 0.0), (0.008, 5.0)], ids=["delta0-i0", "8mm-5A"])
+def test_third_derivatives_vs_finite_differences(dm, ratio, delta, i):
+    """``force_third_derivatives`` vs central differences of ``force_hessian`` (source 2 one
+    level up; the Hessian itself is checked against eq (4) by the eq (20) test below). Steps
+    1e-6 m and 1e-3 A as for eqs (5)-(6): truncation ~1e-8 relative; tolerance 1e-6."""
+    m = hy.paper_magnet(dm, ratio)
+    f_ddd, f_ddi, f_dii = hy.force_third_derivatives(m, delta, i)
+    assert f_ddd == pytest.approx(_central(lambda d: hy.force_hessian(m, d, i)[0], delta, 1e-6),
+                                  rel=1e-6)
+    assert f_ddi == pytest.approx(_central(lambda c: hy.force_hessian(m, delta, c)[0], i, 1e-3),
+                                  rel=1e-6)
+    assert f_ddi == pytest.approx(_central(lambda d: hy.force_hessian(m, d, i)[1], delta, 1e-6),
+                                  rel=1e-6)
+    assert f_dii == pytest.approx(_central(lambda d: hy.force_hessian(m, d, i)[2], delta, 1e-6),
+                                  rel=1e-6)
+    assert _central(lambda c: hy.force_hessian(m, delta, c)[2], i, 1e-3) == 0.0
+
+
 @pytest.mark.parametrize("d_delta,d_i", DIRECTIONS, ids=DIRECTION_IDS)
 @pytest.mark.parametrize("dm,ratio", [(0.010, 1.0), (0.020, 2.0)], ids=["10mm-1", "20mm-2"])
 def test_eq20_printed_is_twice_the_taylor_term(dm, ratio, d_delta, d_i):
@@ -534,13 +553,15 @@ def test_fmu_track_current_vs_exact_linear_and_eq17(hybrid_fmu, controller):
     """Control current on the eq (15) track (A = 2 mm, lambda = 25 m, 300 km/h), FMU plant with
     its 1 ms current loop, default gains, vs exact_linear_response with the same tau_i and M.
 
-    Tolerance 5e-4 + 20 (a_gap / g0)^2 relative (a_gap the linear gap amplitude, g0 the
-    effective gap): the controller's zero-order hold (2e-4 measured on the exact linear
-    plant, tests/test_maglev_controllers.py) plus the nonlinearity of eq (4), whose effect on
-    the fundamental is second order in a_gap / g0 (coefficient ~10 measured; this part of
-    the tolerance is empirical). Eq (17) itself is then checked to be off by exactly its
-    computed error |R| - 1 (hybrid.eq17_relative_error) within the same tolerance, and
-    eq (18) P_av = amplitude^2 / 2 against the simulated mean of i^2."""
+    The nonlinearity of eq (4) changes the fundamental at third order in the amplitude; its
+    size e3 is computed by harmonic balance (``hybrid.third_order_current_change``: 0.08 % for
+    PD, 0.13 % for the zero-power PID here). The simulated amplitude must be (1 + e3) times the
+    linear one within 5e-4, the allowance for the controller's zero-order hold (2e-4 measured on
+    the exact linear plant, tests/test_maglev_controllers.py; measured here 1.5e-4 .. 2e-4).
+    Tolerance of the comparisons with the linear closed forms: tol = 5e-4 + |e3|. Eq (17) itself
+    is then checked to be off by exactly its computed error |R| - 1
+    (hybrid.eq17_relative_error) within tol, and eq (18) P_av = amplitude^2 / 2 against the
+    simulated mean of i^2 within 2 tol (a square)."""
     from cosim.controllers import zero_power
     ctrl = getattr(zero_power, controller)()
     m, V = hy.paper_magnet(), 300 / 3.6
@@ -556,7 +577,11 @@ def test_fmu_track_current_vs_exact_linear_and_eq17(hybrid_fmu, controller):
     ki = getattr(ctrl.p, "ki", 0.0)
     exact = hy.exact_linear_response(m, ctrl.p.kp, 0.002, V, 25.0, kd=ctrl.p.kd, ki=ki,
                                      tau_i=tau_i, M=M_fmu)
-    tol = 5e-4 + 20 * (exact.gap_amplitude / hy.effective_gap(m)) ** 2
+    e3 = hy.third_order_current_change(m, ctrl.p.kp, 0.002, V, 25.0, ctrl.p.kd, ki, tau_i,
+                                       M_fmu)
+    assert amp / exact.current_amplitude - 1.0 == pytest.approx(e3, abs=5e-4), \
+        "FMU current amplitude on the eq (15) track vs third-order response of eq (4) (paper 000)"
+    tol = 5e-4 + abs(e3)
     assert amp == pytest.approx(exact.current_amplitude, rel=tol), \
         "FMU current amplitude on the eq (15) track vs exact linear response (paper 000)"
     eq17 = hy.control_current_amplitude(m, ctrl.p.kp, 0.002, V, 25.0, M=M_fmu)

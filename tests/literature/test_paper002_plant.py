@@ -19,13 +19,14 @@ Findings (derivation wins over print, see cosim/design/amb_circuit.py):
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from cosim.design import amb_circuit
-from dataclasses import replace
 from cosim.fmu_build import build_fmu
 
 
@@ -147,8 +148,7 @@ def test_other_readings_of_eq4_do_not_give_eq5(g):
 def test_our_circuit_with_the_papers_assumptions_reproduces_eq5():
     """Full circuit, iron and leakage removed and the PM path opened (paper 002 sec. 3.1)."""
     p = amb_circuit.CircuitParameters()
-    bare = replace(p, leak=0.0, l_fe_radial=0.0, l_fe_axial=0.0, l_sat=0.0,
-                               pm_mu_r=1e-9)
+    bare = replace(p, leak=0.0, l_fe_radial=0.0, l_fe_axial=0.0, l_sat=0.0, pm_mu_r=1e-9)
     got = amb_circuit.circuit_coupling(bare, x=p.g0 / 10, y=p.g0 / 10)
     np.testing.assert_allclose(got, amb_circuit.control_flux_matrix(amb_circuit.EQ5_CONDUCTANCES),
                                rtol=1e-6)
