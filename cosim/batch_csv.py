@@ -45,7 +45,7 @@ REQUIRED_COLUMNS = ("run_id", "scenario")
 
 #: Last components of override paths whose values are text, not numbers (a plant swapped by
 #: ``slaves.plant.fmu``, a Python class, the algorithm's name, an event's condition).
-TEXT_KEYS = frozenset({"fmu", "python", "algorithm", "when"})
+TEXT_KEYS = frozenset({"fmu", "python", "file", "algorithm", "when"})
 
 _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
 _NON_FINITE = re.compile(r"[+-]?(?:nan|inf(?:inity)?)(?![A-Za-z0-9_])", re.IGNORECASE)

@@ -278,6 +278,11 @@ def maglev_track(df, scenario, *, steady_after=6.0):
     out = _closed_forms(m, M, p, c)
     tr = slave_parameters(scenario, "track")
     kp, kd, ki, tau_i = c["kp"], c["kd"], c.get("ki", 0.0), p["tau_i"]
+    missing = [k for k in ("A", "V", "wavelength") if k not in tr]
+    if missing:
+        raise ConfigurationError(f"maglev_track compares with eqs (17)-(18), which hold for the "
+                                 f"sinusoidal track of eq (15); slave 'track' has no {missing} "
+                                 "(a measured track has no closed form to compare with)")
     A, V, wavelength = tr["A"], tr["V"], tr["wavelength"]
     omega = float(H.track_angular_frequency(V, wavelength))
     out["current_amplitude_eq17"] = float(H.control_current_amplitude(m, kp, A, V, wavelength, M))

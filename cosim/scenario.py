@@ -25,6 +25,10 @@ A scenario file::
     x0 = "0.2 mm"             # numbers are SI; strings carry units, checked against the
                               # variable's declared unit; inputs may be given (initial value)
 
+    [slaves.track]
+    python = "cosim.controllers.track:MeasuredTrack"
+    file = "profile.csv"      # a data file a Python slave reads (relative to this file)
+
     [[connections]]           # or compact: connections = ["plant.x -> controller.x", ...]
     from = "plant.x"
     to = "controller.x"
@@ -55,8 +59,9 @@ Overrides (``--set`` and batch CSV columns) are dotted paths with string or numb
 with the closest valid keys.
 
 Swapping a slave: ``slaves.S.fmu`` (or ``slaves.S.python``) replaces slave S before anything
-is resolved, and ``slaves.S.map.NAME = "their.name"`` adds one entry to its variable map (a
-third-party FMU's names under ours). Paths given by override are taken relative to the current
+is resolved, ``slaves.S.map.NAME = "their.name"`` adds one entry to its variable map (a
+third-party FMU's names under ours) and ``slaves.S.file`` names the data file of a Python slave
+(a measured track). Paths given by override are taken relative to the current
 folder (or ``override_base``). A swapped slave keeps the parameters it shares with the old one
 and drops the others into ``slaves.S.dropped_parameters``; recorded variables and metric
 variables it lacks are dropped as well and listed in ``resolved["dropped"]`` (``"record
@@ -93,7 +98,7 @@ ALGORITHMS = ("gauss-seidel", "jacobi")
 _TOP_KEYS = ("name", "description", "experiment", "slaves", "connections", "events", "record",
              "metrics")
 _EXPERIMENT_KEYS = ("start", "stop_time", "stop", "step", "algorithm", "seed", "order")
-_SLAVE_KEYS = ("fmu", "python", "map", "rtol", "parameters", "step", "sample_period")
+_SLAVE_KEYS = ("fmu", "python", "file", "map", "rtol", "parameters", "step", "sample_period")
 _EVENT_KEYS = ("name", "at", "when", "set", "ramp")
 _EVENT_OVERRIDES = ("at", "when", "to", "duration", "value")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -207,14 +212,15 @@ class _Resolver:
     # -- structure ------------------------------------------------------------------------------
 
     def apply_structural_overrides(self, raw: dict, overrides: dict) -> None:
-        """Overrides that change which slaves exist (``slaves.S.fmu``/``python``) and their
-        variable maps (``slaves.S.map.NAME``) are applied before resolution, since they decide
+        """Overrides that change which slaves exist (``slaves.S.fmu``/``python``), their
+        variable maps (``slaves.S.map.NAME``) and data files (``slaves.S.file``) are applied
+        before resolution, since they decide
         which names are valid. Swaps go first: a swapped slave loses the file's map (it named
         the old FMU's variables), then the map overrides fill in the new one."""
         slaves = raw.get("slaves")
         if not isinstance(slaves, dict):
             return
-        swaps, maps = [], []
+        swaps, maps, files = [], [], []
         for key, value in overrides.items():
             parts = key.split(".")
             if len(parts) < 3 or parts[0] != "slaves" or _blank(value) \
@@ -224,11 +230,13 @@ class _Resolver:
                 swaps.append((key, parts, value))
             elif len(parts) == 4 and parts[2] == "map":
                 maps.append((key, parts, value))
+            elif len(parts) == 3 and parts[2] == "file":
+                files.append((key, parts, value))
         for key, parts, value in swaps:
             if not isinstance(value, str):
                 raise ConfigurationError(f"override {key!r}: expected a text value, got {value!r}")
             spec = slaves[parts[1]]
-            for old in ("fmu", "python", "map"):
+            for old in ("fmu", "python", "map", "file"):
                 spec.pop(old, None)
             if parts[2] == "fmu" and not _is_builtin_name(value):
                 p = Path(value)
@@ -240,6 +248,11 @@ class _Resolver:
                 raise ConfigurationError(f"override {key!r}: expected the FMU's variable name, "
                                          f"got {value!r}")
             slaves[parts[1]].setdefault("map", {})[parts[3]] = value
+        for key, parts, value in files:
+            if not isinstance(value, str):
+                raise ConfigurationError(f"override {key!r}: expected a file path, got {value!r}")
+            p = Path(value)
+            slaves[parts[1]]["file"] = str(p if p.is_absolute() else self.override_base / p)
 
     def resolve(self, raw: dict) -> dict:
         if not isinstance(raw, dict):
@@ -386,6 +399,8 @@ class _Resolver:
             variables = _fmu_variables(fmu_path, mapping, f"{self.where}: slave {sname!r}")
         else:
             out["python"] = spec["python"]
+            if "file" in spec:
+                out["file"] = str(self.data_file(sname, spec["file"]))
             variables = self.python_variables(sname, spec["python"])
         self.variables[sname] = variables
         params_raw = spec.get("parameters", {})
@@ -459,6 +474,20 @@ class _Resolver:
         except (OSError, ValueError) as exc:  # NUL byte, name too long
             self.fail(f"slave {sname!r}: bad FMU path {value!r}: {exc}")
         self.fail(f"slave {sname!r}: FMU file {str(p)!r} not found")
+
+    def data_file(self, sname: str, value) -> Path:
+        """The data file a Python slave reads (``file = "profile.csv"``, relative to the
+        scenario), which must exist."""
+        if not isinstance(value, str) or not value.strip():
+            self.fail(f"[slaves.{sname}] file must be a path, got {value!r}")
+        p = Path(value)
+        p = p if p.is_absolute() else (self.base / p)
+        try:
+            if p.is_file():
+                return p.resolve()
+        except (OSError, ValueError) as exc:
+            self.fail(f"slave {sname!r}: bad file path {value!r}: {exc}")
+        self.fail(f"slave {sname!r}: file {str(p)!r} not found")
 
     def python_variables(self, sname: str, target) -> list[Variable]:
         cls = _import_slave_class(target, f"{self.where}: slave {sname!r}")
@@ -726,7 +755,7 @@ class _Resolver:
             return True
         if parts[0] == "slaves" and len(parts) == 3 and parts[1] in slaves:
             s = slaves[parts[1]]
-            if parts[2] in ("fmu", "python"):
+            if parts[2] in ("fmu", "python", "file"):
                 return True  # applied before resolution
             if parts[2] in ("step", "sample_period"):
                 s["step"] = self.quantity(value, "s", what)
@@ -904,7 +933,8 @@ def make_slave(spec: dict) -> Slave:
             from cosim.thirdparty.mapping import MappedSlave
             slave = MappedSlave(slave, spec["map"])
         return slave
-    return _import_slave_class(spec["python"], "slave")()
+    cls = _import_slave_class(spec["python"], "slave")
+    return cls(file=spec["file"]) if spec.get("file") else cls()
 
 
 def build_execution(scenario: Scenario | dict):

@@ -491,3 +491,48 @@ def test_maglev_scenarios_fit_the_format(tmp_path):
     # Before the load step the magnet hangs at the zero-power gap delta0 with no current.
     assert abs(res.metrics["steady_offset_delta"]) < 1e-6
     assert res.metrics["control_power_i"] > 0      # the load step needs current
+
+
+def test_measured_track_from_a_file_reproduces_the_sinusoid(tmp_path):
+    """The track scenario with its sinusoid replaced by a measured profile (a CSV sampled from
+    eq (15) every 5 cm, swapped in by overrides alone): heights agree within the linear
+    interpolation bound A k^2 dx^2 / 8 (k = 2 pi / lambda); the coil current within that bound
+    times the loop's gain from track height to current (amplitude of i over A, as the sinusoid
+    shows it) plus kd times the slope error of the interpolated h_dot, with a factor 2 for the
+    loop's dynamic amplification."""
+    from pathlib import Path
+
+    from cosim.scenario import build_execution, load_scenario
+
+    track = Path(__file__).resolve().parents[1] / "scenarios" / "maglev_track.toml"
+    A, V, wavelength, dx = 2e-3, 300 / 3.6, 25.0, 0.05
+    x = np.arange(0.0, V * 1.0 + 1.0, dx)
+    profile = tmp_path / "profile.csv"
+    profile.write_text("position [m],height [m]\n"
+                       + "\n".join(f"{p:.17g},{A * np.sin(2 * np.pi * p / wavelength):.17g}"
+                                   for p in x))
+
+    def run(overrides):
+        sc = load_scenario(track, {"experiment.stop_time": "1 s", **overrides})
+        result = build_execution(sc).run(until=1.0)
+        assert result.error is None, result.error
+        return sc, result.df
+
+    _, sine = run({})
+    sc, measured = run({"slaves.track.python": "cosim.controllers.track:MeasuredTrack",
+                        "slaves.track.file": str(profile)})
+    assert sc.resolved["slaves"]["track"]["file"] == str(profile.resolve())
+    bound = A * (2 * np.pi / wavelength) ** 2 * dx ** 2 / 8
+    h_s, h_m = sine["track.h"].to_numpy(), measured["track.h"].to_numpy()
+    assert np.max(np.abs(h_m - h_s)) <= bound * (1 + 1e-9)
+    # The measured track's h_dot is the segment slope times V: off by up to A k^2 V dx / 2,
+    # which reaches the coil through the controller's kd on the gap rate.
+    slope_bound = A * (2 * np.pi / wavelength) ** 2 * V * dx / 2
+    kd = sc.resolved["slaves"]["controller"]["parameters"]["kd"]
+    i_s, i_m = sine["plant.i"].to_numpy(), measured["plant.i"].to_numpy()
+    gain = np.max(np.abs(i_s)) / A
+    assert np.max(np.abs(i_m - i_s)) <= 2 * (gain * bound + kd * slope_bound)
+    # The sinusoid's closed forms do not apply to a measured track: said so, not guessed.
+    with pytest.raises(ConfigurationError, match="measured track has no closed form"):
+        from cosim import maglev_metrics
+        maglev_metrics.maglev_track(measured, sc.resolved)

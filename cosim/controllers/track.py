@@ -145,9 +145,8 @@ class MeasuredTrack(PythonSlave):
     ``h_dot`` is the slope of the current segment times the speed (1 for time data);
     outside the data the end heights are held and ``h_dot = 0``.
 
-    A scenario creates Python slaves without arguments; to use a file from a scenario,
-    subclass and set the class attribute: ``class Bridge(MeasuredTrack): file = "bridge.csv"``
-    (a relative path is relative to the working directory).
+    In a scenario the file is the slave's ``file`` key (relative to the scenario file):
+    ``[slaves.track] python = "cosim.controllers.track:MeasuredTrack"``, ``file = "bridge.csv"``.
     """
 
     file: str | Path | None = None
