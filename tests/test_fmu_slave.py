@@ -17,6 +17,7 @@ from cosim.observers import Recorder
 from cosim.slaves.fmu_slave import FmuSlave
 from cosim.slaves.python_slave import Param, Port, PythonSlave
 from tests.fixtures.fmus import strip_co_simulation
+from tests.fixtures.toy import Gain
 
 OSC3 = '''
 from pythonfmu3 import Fmi3Slave, Fmi3Causality, Fmi3Variability, Fmi3Status, Float64
@@ -76,18 +77,6 @@ def osc3(tmp_path_factory):
 @pytest.fixture(scope="session")
 def maglev():
     return fmu_build.build_fmu("hybrid_maglev")
-
-
-class Gain(PythonSlave):
-    inputs = (Port("x", "m"),)
-    outputs = (Port("u", "A"),)
-    parameters = (Param("c", 2.0, "A/m"),)
-
-    def initialize(self, start_time):
-        self.out[0] = -self.p.c * self.inp[0]
-
-    def step(self, t, h):
-        self.out[0] = -self.p.c * self.inp[0]
 
 
 class PD(PythonSlave):

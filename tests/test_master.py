@@ -13,6 +13,7 @@ from cosim.execution import Execution
 from cosim.manipulators import Event, Ramp, SetValue
 from cosim.observers import Recorder
 from cosim.slaves.python_slave import Param, Port, PythonSlave
+from tests.fixtures.toy import Gain
 
 
 class Plant(PythonSlave):
@@ -26,19 +27,6 @@ class Plant(PythonSlave):
 
     def step(self, t, h):
         self.out[0] = self.p.a * self.out[0] + self.p.b * self.inp[0]
-
-
-class Gain(PythonSlave):
-    """u = -c x, also at initialisation (so it starts from its input)."""
-    inputs = (Port("x", "m"),)
-    outputs = (Port("u", "A"),)
-    parameters = (Param("c", 2.0, "A/m"),)
-
-    def initialize(self, start_time):
-        self.out[0] = -self.p.c * self.inp[0]
-
-    def step(self, t, h):
-        self.out[0] = -self.p.c * self.inp[0]
 
 
 class Clock(PythonSlave):
