@@ -474,22 +474,14 @@ def test_fmu_pd_deflection_vs_eq9(hybrid_fmu, dm, ratio):
        1-10 (measured 0.5-1.1 % of e2)."""
     from cosim.controllers.zero_power import PD
     m, kp = hy.paper_magnet(dm, ratio), hy.PAPER_KP
-    plant = _Fmu(hybrid_fmu, {"dm": m.dm, "Sm": m.Sm})
-    M_fmu, g_fmu = plant.get("M", "g")
-    load = 0.01 * M_fmu * g_fmu
-    ctrl = PD(kp=kp, kd=hy.pd_kd_for_damping(m, kp, 0.7, M_fmu), delta_e=m.delta0)
-    ctrl.instantiate(0.0, {})
-    h, n = 1e-4, 8000
-    plant.set(f_load=load)
-    try:
-        for k in range(n):
-            ctrl.inp[:] = plant.get("delta", "delta_dot")
-            ctrl.do_step(k * h, h)
-            plant.set(i_cmd=ctrl.out[0])
-            plant.fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
-        gap, = plant.get("delta")
-    finally:
-        plant.close()
+    M = hy.zero_power_mass(m)
+    load = 0.01 * M * hy.G_STANDARD
+    ctrl = PD(kp=kp, kd=hy.pd_kd_for_damping(m, kp, 0.7, M), delta_e=m.delta0)
+    _, gaps, _, M_fmu, _ = _run_fmu_loop(hybrid_fmu, ctrl, 0.8, f_load=load,
+                                          parameters={"dm": m.dm, "Sm": m.Sm})
+    assert M_fmu == pytest.approx(M, rel=1e-12), "FMU zero-power mass vs eq (4)"
+    g_fmu = hy.G_STANDARD
+    gap = gaps[-1]
     d_sim = gap - m.delta0
     d_exact = brentq(lambda d: hy.force(m, m.delta0 + d, kp * d) - M_fmu * g_fmu - load,
                      0.0, 10 * load / hy.static_stiffness(m, kp), xtol=1e-15)
@@ -502,10 +494,10 @@ def test_fmu_pd_deflection_vs_eq9(hybrid_fmu, dm, ratio):
         "static stiffness eq (9) of paper 000 vs FMU deflection under a load step"
 
 
-def _run_fmu_loop(path, ctrl, t_end, f_load=0.0, track=None, h=1e-4):
-    """FMU plant + Python controller (+ track), controller first (Gauss-Seidel) at step h.
-    Returns (t, gap, current, M, tau_i) sampled after each step."""
-    plant = _Fmu(path, {})
+def _run_fmu_loop(path, ctrl, t_end, f_load=0.0, track=None, h=1e-4, parameters=None):
+    """FMU plant (with ``parameters``) + Python controller (+ track), controller first
+    (Gauss-Seidel) at step h. Returns (t, gap, current, M, tau_i) sampled after each step."""
+    plant = _Fmu(path, parameters or {})
     M_fmu, tau_i = plant.get("M", "tau_i")
     ctrl.instantiate(0.0, {})
     if track is not None:
