@@ -14,8 +14,8 @@ medians over the runs are printed.
 
 With ``--against``: the process paths below, each timed in a fresh interpreter (wall clock
 inside the interpreter, from its first import to the end of the path), alternately with this
-checkout and the other one on ``PYTHONPATH`` (one warm-up run each first: bytecode and numba's
-on-disk cache of the compiled loop are per checkout), and for each path the medians, the median
+checkout and the other one on ``PYTHONPATH`` (one warm-up run each first: bytecode and the
+built compiled loop are per checkout), and for each path the medians, the median
 of the per-pair ratios (this / other) and the heavy modules each checkout loaded on it:
 
 - ``batch parent``: ``cosim.batch.run`` imported, ``scenarios/paper.csv`` read and every row
@@ -24,7 +24,7 @@ of the per-pair ratios (this / other) and the heavy modules each checkout loaded
   child (the scenario resolved, the output folder checked);
 - ``fork server``: what the local pool's fork server preloads for every row (without the
   report pages, :mod:`cosim.report.warm`): ``cosim.batch.worker``, ``cosim.batch.warm_loop``
-  (the row's modules, numba and the compiled loop), ``cosim.batch.preload``; a ``cosim run``
+  (the row's modules and the compiled loop), ``cosim.batch.preload``; a ``cosim run``
   child loads the same before its job;
 - ``installer``: ``cosim.batch.worker`` alone, as the batch process, a ``cosim run`` parent and a
   Dask worker import it to install a row's files.

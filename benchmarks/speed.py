@@ -128,9 +128,9 @@ def end_to_end(quick: bool) -> None:
     per step in process, alternating, and the Python loop split by stage."""
     loops = ("python", "compiled")
     cost = jit_cost()
-    row("loading numba and the compiled loop in a fresh process (timings.jit)",
-        f"{cost['cached'] * 1e3:.0f} ms from numba's cache; {cost['empty cache']:.1f} s with an "
-        "empty cache (the first run on a machine compiles)", "-",
+    row("loading the compiled loop and kernels in a fresh process (timings.jit)",
+        f"{cost['cached'] * 1e3:.0f} ms from the cache; {cost['empty cache']:.2f} s with an "
+        "empty cache (the first run on a machine compiles the C)", "-",
         "python benchmarks/speed.py --only e2e")
     for name in ("amb_5000rpm_pid", "amb_liftoff_vssvs"):
         cmd = f"cosim run scenarios/{name}.toml --no-report"
@@ -167,7 +167,7 @@ def end_to_end(quick: bool) -> None:
             row(f"{name} duration by part, {loop} loop (real-time factor of each)",
                 f"{parts}; stepping {tm['stepping'] / steps * 1e6:.2f} us/step; before the "
                 f"duration, the child imported its slave modules in "
-                f"{tm.get('imports', 0) * 1e3:.0f} ms and loaded numba and the compiled loop in "
+                f"{tm.get('imports', 0) * 1e3:.0f} ms and loaded the compiled loop in "
                 f"{tm.get('jit', 0) * 1e3:.0f} ms", "-", cmd + " (run.json timings)")
             sp, fp = tm.get("setup_parts", {}), tm.get("finish_parts", {})
             if sp and fp:
@@ -198,12 +198,12 @@ print(time.perf_counter() - t0)
 
 
 def jit_cost() -> dict:
-    """Seconds a fresh process spends importing numba and loading the compiled loop and the
-    controllers' kernels (``timings.jit``): from numba's on-disk cache, and with an empty cache
-    (a first run on a new machine, which compiles them)."""
+    """Seconds a fresh process spends loading the compiled loop and the controllers' kernels
+    (``timings.jit``): from the cache of built libraries, and with an empty cache (a first run
+    on a new machine, which compiles them)."""
     out = {}
     with tempfile.TemporaryDirectory() as empty:
-        for label, extra in (("cached", {}), ("empty cache", {"NUMBA_CACHE_DIR": empty})):
+        for label, extra in (("cached", {}), ("empty cache", {"COSIM_CACHE_DIR": empty})):
             env = {**os.environ, **extra}
             env.pop("COSIM_LOOP", None)
             done = subprocess.run([sys.executable, "-c", _JIT_PROBE], capture_output=True,
@@ -375,7 +375,7 @@ def batch(quick: bool) -> None:
     times = {label: float("inf") for label, _, _ in configs}
     status = {label: "" for label, _, _ in configs}
     # Best of alternating repeats, as elsewhere: the first batch on a machine also compiles the
-    # time loop once (numba's cache), which no later run pays.
+    # time loop once (cached beside the built FMUs), which no later run pays.
     for _ in range(1 if quick else 3):
         for label, workers, report in configs:
             with tempfile.TemporaryDirectory() as tmp:

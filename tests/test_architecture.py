@@ -21,6 +21,7 @@ PACKAGE = ROOT / "cosim"
 #: whose row processes it shares.
 LAYERS = [
     {"base": ["errors", "names", "units", "results", "fmu_archive", "kept_description", "fmu_build",
+              "native_build",
               "fmi3_model_description", "package_data", "provenance", "literature", "run_facts",
               "summary_columns", "rows_ignore_ctrl_c", "iso14839", "toml_compat", "resolved"]},
     {"slaves": ["slaves"]},

@@ -2,9 +2,9 @@
 
 Bit for bit, not to a tolerance: the compiled base steps call the same FMU functions with the
 same values in the same order, and the controllers' kernels do the same IEEE operations in the
-same order as their Python steps (numba emits no fused multiply-add or reassociation without
-fastmath), so every recorded sample, every fired event and the controllers' state after the
-run must be identical. Each pair runs the same resolved scenario twice, once with
+same order as their Python steps (C compiled without fused multiply-adds or reassociation,
+``cosim.native_build``), so every recorded sample, every fired event and the controllers' state
+after the run must be identical. Each pair runs the same resolved scenario twice, once with
 ``COSIM_LOOP=python``.
 """
 from __future__ import annotations

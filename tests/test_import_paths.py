@@ -7,11 +7,10 @@ fresh interpreter (no clock; ``benchmarks/import_cost.py`` measures the time):
 - a process that only installs a row's files (the batch process, a ``cosim run`` parent, a Dask
   worker) imports ``cosim.batch.worker`` without what a row loads before its job, and a ``cosim
   run`` parent starts its child without having loaded it either;
-- a row process (:mod:`cosim.batch.warm_row` and the paper's controllers and metric modules)
-  has the simulator loaded, but not scipy.linalg and the numpy.f2py that scipy's array-API layer
-  drags in (about 0.19 s): no row of the paper solves a design there. Numba's CPU target still
-  imports scipy.linalg when the compiled loop is loaded (``numba.np.arraymath`` checks for a BLAS
-  at import), which is why the compiled loop's warm-up is not part of this check.
+- a row process (what the fork server loads: :mod:`cosim.batch.warm_loop`, the row's modules and
+  the compiled loop, and the paper's controllers and metric modules) has the simulator and the
+  compiled loop loaded, but not scipy.linalg and the numpy.f2py that scipy's array-API layer
+  drags in (about 0.19 s): no row of the paper solves a design there.
 """
 from __future__ import annotations
 
@@ -90,12 +89,12 @@ else:
 
 
 def test_a_row_process_has_the_simulator_loaded_but_not_scipy_linalg():
-    modules = ["cosim.batch.warm_row", "cosim.controllers.pid", "cosim.controllers.vssvs",
+    modules = ["cosim.batch.warm_loop", "cosim.controllers.pid", "cosim.controllers.vssvs",
                "cosim.controllers.zero_power", "cosim.controllers.excitation",
                "cosim.controllers.five_axis", "cosim.sources.track", "cosim.metrics.maglev",
                "cosim.metrics.runup", "cosim.sensitivity"]
     code = "import " + ", ".join(modules)
     needed = ("cosim.scenario.run", "cosim.master.execution", "pandas", "pyarrow.parquet",
-              "fmpy.fmi2", "pydantic")
+              "fmpy.fmi2", "pydantic", "cosim.master.native_loop", "cosim.controllers.kernels")
     assert _loaded(code, needed) == list(needed)
     assert _loaded(code, ("scipy.linalg", "numpy.f2py", "matplotlib", "numba")) == []

@@ -9,6 +9,7 @@ that the cosim it runs is the installed one, not this checkout.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 import subprocess
@@ -66,6 +67,8 @@ def test_wheel_carries_the_plant_sources_and_examples(installed):
             assert f"cosim/_fmus/{p.relative_to(ROOT / 'fmus')}" in names, p
     for p in cosim.list_examples():
         assert f"cosim/_examples/{p.name}" in names, p.name
+    for p in sorted((ROOT / "cosim").rglob("*.c")):   # the compiled loop's and kernels' C
+        assert f"{p.relative_to(ROOT)}" in names, p
     metadata = zipfile.ZipFile(wheel).read(
         next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     requires = [line for line in metadata.splitlines() if line.startswith("Requires-Dist:")]
@@ -93,6 +96,8 @@ def test_installed_cosim_runs_a_scenario_and_a_batch_from_an_empty_folder(instal
     assert out.startswith("amb_liftoff_pid: ok")
     assert (folder / "liftoff" / "run.json").is_file()
     assert (folder / "liftoff" / "index.html").is_file()
+    # The compiled loop built from the wheel's C, not the Python loop for want of it.
+    assert json.loads((folder / "liftoff" / "run.json").read_text())["loop"] == "compiled"
     fmus = list(Path(env["COSIM_CACHE_DIR"]).glob("amb3dof-*.fmu"))
     assert len(fmus) == 1, "the plant was not built from the wheel's sources"
 

@@ -6,7 +6,7 @@ The batch process starts the server before it imports the simulator and reads th
 :func:`cosim.batch.run.run_batch`), so that the server's imports, 1-2 s of CPU, run on
 a second core while the batch process imports and resolves the rows. What the server loads
 therefore cannot depend on the rows: it is the workbench's own (:func:`server_modules`): the
-simulator (:mod:`cosim.batch.worker`), numba and the compiled time loop
+simulator (:mod:`cosim.batch.worker`), the compiled time loop
 (:mod:`cosim.batch.warm_loop`), every module of the workbench's controllers, sources and
 metrics (a row's Python slaves and metric functions), the CLI module (which the ``cosim``
 script, the batch process's main module, imports in every row process otherwise) and, when

@@ -427,10 +427,10 @@ def _import_slave_modules(job: dict) -> float:
 
 
 def warm_compiled_loop() -> float:
-    """Import numba and load the compiled time loop and the controllers' kernels
-    (:mod:`cosim.master.compiled`) before a row's duration, as its slave modules are; the
-    seconds it took (run.json ``timings.jit``). Without numba the runs take the Python loop
-    and say so in run.json ``loop``."""
+    """Load the compiled time loop and the controllers' kernels (:mod:`cosim.master.compiled`,
+    compiled first on a new machine) before a row's duration, as its slave modules are; the
+    seconds it took (run.json ``timings.jit``). Without a C compiler the runs take the Python
+    loop and say so in run.json ``loop``."""
     t0 = time.perf_counter()
     if os.environ.get("COSIM_LOOP", "").strip().lower() == "python":
         return 0.0

@@ -1,131 +1,48 @@
-"""Compiled steps of the decentralised PID and the VSSVS controller, for the compiled time loop
-(:mod:`cosim.master.compiled`): the same floating-point operations in the same order as
-:meth:`cosim.controllers.pid.DecentralizedPID.step` and :meth:`cosim.controllers.vssvs.VSSVS.step`
-(which stay the reference; ``tests/test_compiled_loop.py`` holds the two equal bit for bit).
+"""Compiled steps of the decentralised PID, the VSSVS controller and the zero-power PID, for
+the compiled time loop (:mod:`cosim.master.compiled`): C functions in ``kernels.c`` beside this
+module (compiled once per machine by :mod:`cosim.native_build`) doing the same floating-point
+operations in the same order as :meth:`cosim.controllers.pid.DecentralizedPID.step`,
+:meth:`cosim.controllers.vssvs.VSSVS.step` and
+:meth:`cosim.controllers.zero_power.ZeroPowerPID.step` (which stay the reference;
+``tests/test_compiled_loop.py`` holds the two equal bit for bit).
 
-Each kernel is a numba ``cfunc`` (cached on disk) ``int64 step(t, h, double *values,
-double *state)``: ``values`` is the slave's own value array (parameters, inputs, outputs),
-``state`` everything else the Python object keeps between samples, packed by
-:func:`pid_kernel` / :func:`vssvs_kernel` and unpacked after the compiled steps. Offered for
-the ideal sensor only (no noise, no ADC quantisation): the noise comes from numpy's
-``default_rng``, which compiled code would not reproduce.
+Each kernel is ``int64 step(t, h, double *values, double *state)``: ``values`` is the slave's
+own value array (parameters, inputs, outputs), ``state`` everything else the Python object
+keeps between samples, packed by :func:`pid_kernel` / :func:`vssvs_kernel` /
+:func:`zero_power_kernel` and unpacked after the compiled steps. Offered for the ideal sensor
+only (no noise, no ADC quantisation): the noise comes from numpy's ``default_rng``, which
+compiled code would not reproduce.
 
 State layout (float64), shared head: 0 first input and 1 first output in ``values``; the
 sample clock 2 t0, 3 next_k, 4 count, 5 tolerance, 6 next sample time, 7 period; the
 derivative filter 8 a, 9 b, 10 started, 11-13 previous sample, 14-16 derivative; 17-19 the
 integrals; 20 delay samples, 21-23 the held output. PID from 24: i_max, tracking time, Ts,
 u[3], then kp, ki, kd, setpoint per axis. VSSVS from 24: i_max, Ts, then per axis k1p, k1d,
-k2p, k2d, r11, 2 r12, r22, k1'R^-1k1, u0, i_ff, ki, setpoint (:meth:`VSSVS._load`).
+k2p, k2d, r11, 2 r12, r22, k1'R^-1k1, u0, i_ff, ki, setpoint (:meth:`VSSVS._load`), then the
+three commands held for the delay.
 """
 from __future__ import annotations
 
-import math
+import ctypes
+from pathlib import Path
 
 import numpy as np
-from numba import cfunc, njit, types
 
 from cosim.master.compiled import Kernel
+from cosim.native_build import library
 
-_SIGNATURE = types.int64(types.float64, types.float64, types.CPointer(types.float64),
-                         types.CPointer(types.float64))
+_LIB = library(Path(__file__).with_suffix(".c"))
 _HEAD = 24
 _PID_AXES = _HEAD + 6
 _VSSVS_AXES = _HEAD + 2
 
 
-@njit(cache=True)
-def _sample(t, values, s):
-    """SampleClock.due (and its advance), then FilteredDerivative.update of the three
-    inputs: whether this step samples."""
-    if not t + s[5] >= s[6]:
-        return False
-    s[3] = math.floor((t + s[5] - s[2]) / s[7]) + 1.0
-    s[6] = s[2] + s[3] * s[7]
-    s[4] += 1.0
-    inp = int(s[0])
-    q0, q1, q2 = values[inp], values[inp + 1], values[inp + 2]
-    if s[10] != 0.0:
-        a, b = s[8], s[9]
-        s[14], s[15], s[16] = (a * s[14] + b * (q0 - s[11]), a * s[15] + b * (q1 - s[12]),
-                               a * s[16] + b * (q2 - s[13]))
-    else:
-        s[10] = 1.0
-    s[11], s[12], s[13] = q0, q1, q2
-    return True
+def _address(name: str) -> int:
+    return ctypes.cast(getattr(_LIB, name), ctypes.c_void_p).value
 
 
-@njit(cache=True)
-def _apply_delay(values, out, s, first):
-    """OutputDelay.apply, then the write of i_cmd_x/y/z."""
-    if s[20] != 0.0:
-        for n in range(3):
-            now = s[21 + n]
-            s[21 + n] = s[first + n]
-            values[out + n] = now
-    else:
-        for n in range(3):
-            values[out + n] = s[first + n]
-
-
-
-@cfunc(_SIGNATURE, cache=True)
-def _pid_step(t, h, values, s):
-    """:meth:`DecentralizedPID.step` (module docstring: the state layout)."""
-    if not _sample(t, values, s):
-        return 0
-    inp, out = int(s[0]), int(s[1])
-    i_max, tt, ts = s[_HEAD], s[_HEAD + 1], s[_HEAD + 2]
-    for n in range(3):
-        kp, ki, kd, setpoint = (s[_PID_AXES + 4 * n], s[_PID_AXES + 4 * n + 1],
-                                s[_PID_AXES + 4 * n + 2], s[_PID_AXES + 4 * n + 3])
-        e = values[inp + n] - setpoint
-        v = kp * e + s[17 + n] + kd * s[14 + n]
-        un = i_max if v > i_max else (-i_max if v < -i_max else v)
-        drive = ki * e
-        if tt > 0.0:
-            s[17 + n] += ts * (drive + (un - v) / tt)
-        elif un == v or drive * v <= 0.0:
-            s[17 + n] += ts * drive
-        s[_HEAD + 3 + n] = un
-    _apply_delay(values, out, s, _HEAD + 3)
-    return 0
-
-
-@cfunc(_SIGNATURE, cache=True)
-def _vssvs_step(t, h, values, s):
-    """:meth:`VSSVS.step` (module docstring: the state layout)."""
-    if not _sample(t, values, s):
-        return 0
-    inp, out = int(s[0]), int(s[1])
-    i_max, ts = s[_HEAD], s[_HEAD + 1]
-    for n in range(3):
-        c = _VSSVS_AXES + 12 * n
-        k1p, k1d, k2p, k2d, r11, r12x2, r22, k1rk1, u0, i_ff, ki, sp = (
-            s[c], s[c + 1], s[c + 2], s[c + 3], s[c + 4], s[c + 5], s[c + 6], s[c + 7],
-            s[c + 8], s[c + 9], s[c + 10], s[c + 11])
-        e = values[inp + n] - sp
-        dn = s[14 + n]
-        v = r11 * e * e + r12x2 * e * dn + r22 * dn * dn
-        u_s = u0 - math.sqrt(v * k1rk1) if v > 0.0 else u0
-        if u_s < 0.0:
-            u_s = 0.0
-        k2e = k2p * e + k2d * dn
-        mag = k2e if k2e >= 0.0 else -k2e
-        p = 1.0 if mag <= u_s else u_s / mag
-        u = (k1p * e + k1d * dn) + p * k2e
-        u = u0 if u > u0 else (-u0 if u < -u0 else u)
-        total = i_ff + s[17 + n] + u
-        i = i_max if total > i_max else (-i_max if total < -i_max else total)
-        if ki != 0.0:
-            drive = ki * e
-            if i == total or drive * total <= 0.0:
-                s[17 + n] += ts * drive
-        values[out + 3 + n] = p
-        values[out + 6 + n] = u_s
-        # The law's outputs wait in the p slots' neighbours of the state until the delay.
-        s[_HEAD + 2 + 36 + n] = i
-    _apply_delay(values, out, s, _HEAD + 2 + 36)
-    return 0
+_PID_STEP, _VSSVS_STEP, _ZERO_POWER_STEP = (_address(name) for name in (
+    "pid_step", "vssvs_step", "zero_power_step"))
 
 
 def _pack_common(slave, s: np.ndarray) -> None:
@@ -175,7 +92,7 @@ def pid_kernel(slave, h: float) -> Kernel | None:
         _unpack_common(slave, state)
         slave.u = state[_HEAD + 3:_HEAD + 6].tolist()
 
-    return Kernel(_pid_step.address, state, load, store, [_pid_step])
+    return Kernel(_PID_STEP, state, load, store, [_LIB])
 
 
 def vssvs_kernel(slave, h: float) -> Kernel | None:
@@ -193,7 +110,7 @@ def vssvs_kernel(slave, h: float) -> Kernel | None:
     def store():
         _unpack_common(slave, state)
 
-    return Kernel(_vssvs_step.address, state, load, store, [_vssvs_step])
+    return Kernel(_VSSVS_STEP, state, load, store, [_LIB])
 
 
 #: Zero-power PID state: 0 first input, 1 first output; 2 clocked (0: every step), the sample
@@ -201,36 +118,6 @@ def vssvs_kernel(slave, h: float) -> Kernel | None:
 #: 11 integral gain, 12 delta_e, 13 i_max, 14 use_delta_dot, 15 tau_d; 16 integral of the
 #: command, 17 has a previous gap, 18 previous gap, 19 its time, 20 filtered gap rate.
 _ZP_SIZE = 21
-
-
-@cfunc(_SIGNATURE, cache=True)
-def _zero_power_step(t, h, values, s):
-    """:meth:`ZeroPowerPID.step` (state layout above)."""
-    inp, out = int(s[0]), int(s[1])
-    due = True
-    if s[2] != 0.0:
-        due = t + s[6] >= s[7]
-        if due:
-            s[4] = math.floor((t + s[6] - s[3]) / s[8]) + 1.0
-            s[7] = s[3] + s[4] * s[8]
-            s[5] += 1.0
-    if due:
-        delta = values[inp]
-        if s[14] == 1.0:
-            rate = values[inp + 1]
-        else:
-            if s[17] != 0.0 and t > s[19]:
-                tau = s[15]
-                s[20] = (tau * s[20] + (delta - s[18])) / (tau + t - s[19])
-            s[17], s[18], s[19] = 1.0, delta, t
-            rate = s[20]
-        u = s[9] * (delta - s[12]) + s[10] * rate + s[11] * s[16]
-        low = -s[13]
-        u = low if low > u else u            # max(u, -i_max)
-        values[out] = s[13] if s[13] < u else u   # min(., i_max)
-    s[16] += values[out] * h
-    values[out + 1] = s[16]
-    return 0
 
 
 def zero_power_kernel(slave, h: float) -> Kernel | None:
@@ -262,4 +149,4 @@ def zero_power_kernel(slave, h: float) -> Kernel | None:
         slave._delta_prev = float(state[18]) if state[17] else None
         slave._t_prev, slave._rate = float(state[19]), float(state[20])
 
-    return Kernel(_zero_power_step.address, state, load, store, [_zero_power_step])
+    return Kernel(_ZERO_POWER_STEP, state, load, store, [_LIB])

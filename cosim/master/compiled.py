@@ -25,9 +25,9 @@ row it takes, so the compiled loop never returns to Python for the spool. A fail
 the segment at the step and call where the Python loop would have raised, and the same error
 is raised from there.
 
-Cost that is not hidden: importing numba and loading the cached machine code takes a few
-tenths of a second per process (:func:`warm`, timed in ``Result.jit_time``); the first run on
-a machine compiles and writes numba's on-disk cache (``__pycache__`` beside the modules).
+Cost that is not hidden: the first run on a machine compiles the loop and the kernels (C, about
+0.1-0.3 s, cached beside the built FMUs by :mod:`cosim.native_build`); every process after that
+loads them in about a millisecond (:func:`warm`, timed in ``Result.jit_time``).
 """
 from __future__ import annotations
 
@@ -74,15 +74,14 @@ _NATIVE = None
 
 
 def warm() -> float:
-    """Import numba and load (or on a new machine compile) the compiled loop; the seconds
-    it took (0 once loaded in this process). The controllers load their kernels when asked
-    for them (``compiled_kernel``)."""
+    """Load (or on a new machine compile) the compiled loop; the seconds it took (0 once
+    loaded in this process). The controllers load their kernels when asked for them
+    (``compiled_kernel``)."""
     global _NATIVE
     if _NATIVE is not None:
         return 0.0
     began = _time.perf_counter()
     from cosim.master import native_loop
-    native_loop.warm_up()
     _NATIVE = native_loop
     return _time.perf_counter() - began
 
@@ -123,8 +122,8 @@ def compiled_loop(execution, plan, ordered, events):
     began = _time.perf_counter()
     try:
         warm()
-    except Exception as exc:  # noqa: BLE001 - numba missing or broken: the Python loop runs
-        return None, f"numba unavailable ({type(exc).__name__}: {exc})"
+    except Exception as exc:  # noqa: BLE001 - no compiler, or it failed: the Python loop runs
+        return None, f"compiled loop unavailable ({type(exc).__name__}: {exc})"
     kernels = []
     for stage in ordered:
         if getattr(stage.slave, "native_fmi2", None) is not None:
@@ -222,7 +221,41 @@ class CompiledLoop:
         self.marks = tuple(_row_mark(obs) for obs in self.recorders)
         self.report = np.zeros(5, dtype=np.int64)
         self.fmu_stage = {id(s.slave): i for i, s in enumerate(ordered) if kernels[i] is None}
+        self.segment = self._segment()
         self._no_ramps()
+
+    def _segment(self):
+        """The :class:`~cosim.master.native_loop.Segment` pointing at this loop's arrays (the
+        ramps' are set by ``_no_ramps`` / ``_take_ramps``)."""
+        import ctypes
+
+        for data in self.records:
+            # Rows of float64 one after the other in memory, as Recorder.setup allocates them.
+            if data.dtype != np.float64 or data.ndim != 2 or (data.shape[1] > 1 and
+                                                               data.strides[1] != 8):
+                raise ValueError(f"a recorder's rows are not float64 rows in memory: "
+                                 f"{data.dtype}, strides {data.strides}")
+        n = len(self.records)
+        self._record_table = (ctypes.c_void_p * n)(*[d.ctypes.data for d in self.records])
+        self._record_stride = np.array([d.strides[0] // 8 for d in self.records],
+                                       dtype=np.int64)
+        self._mark_table = (ctypes.c_void_p * n)(*[m.ctypes.data for m in self.marks])
+        a = lambda array: array.ctypes.data  # noqa: E731
+        return self.nl.Segment(
+            jacobi=int(self.jacobi), bus=a(self.bus), n_bus=len(self.bus), stages=a(self.stages),
+            n_stages=len(self.stages), stage_h=a(self.stage_h), src=a(self.src),
+            scale=a(self.scale), in_vr=a(self.in_vr), in_idx=a(self.in_idx),
+            inbuf=a(self.inbuf), out_vr=a(self.out_vr), out_idx=a(self.out_idx),
+            out_off=a(self.out_off), progress=a(self.progress), rec_int=a(self.rec_int),
+            n_rec=n, rec_slots=a(self.rec_slots), rec_rows=a(self.rec_rows),
+            records=ctypes.addressof(self._record_table), rec_stride=a(self._record_stride),
+            marks=ctypes.addressof(self._mark_table), report=a(self.report))
+
+    def _point_at_ramps(self) -> None:
+        g = self.segment
+        g.ramp_int, g.n_ramps = self.ramp_int.ctypes.data, len(self.ramp_int)
+        g.ramp_real, g.ramp_vr = self.ramp_real.ctypes.data, self.ramp_vr.ctypes.data
+        g.ramp_value = self.ramp_value.ctypes.data
 
     def _no_ramps(self) -> None:
         self.ramps = []
@@ -230,6 +263,7 @@ class CompiledLoop:
         self.ramp_real = np.zeros((0, 2))
         self.ramp_vr = np.zeros(0, dtype=np.uint32)
         self.ramp_value = np.zeros(0)
+        self._point_at_ramps()
 
     def _take_ramps(self) -> None:
         """The ramps running now (``events.running``), as the segment's ramp table."""
@@ -247,6 +281,7 @@ class CompiledLoop:
         self.ramp_real = np.array([(r.v0, r.v1) for r in ramps], dtype=float)
         self.ramp_vr = np.array([int(r.target.refs[0]) for r in ramps], dtype=np.uint32)
         self.ramp_value = np.zeros(len(ramps))
+        self._point_at_ramps()
 
     def _give_ramps(self) -> None:
         """Drop the ramps the segment finished from the event runtime."""
@@ -273,6 +308,7 @@ class CompiledLoop:
         from cosim.master.execution import _blame
 
         events, run_segment, report = self.events, self.nl.run_segment, self.report
+        segment = self.segment
         busy = events.busy
         self.k = k = 0
         for i, obs in enumerate(self.recorders):
@@ -293,12 +329,7 @@ class CompiledLoop:
                 if events.timed:
                     due = -(-(events.timed[0][0] - t0) // h)
                     stop = min(stop, max(due, k + 1))
-                run_segment(k, stop, t0, h, self.jacobi, self.bus, self.stages, self.stage_h,
-                            self.src, self.scale, self.in_vr, self.in_idx, self.inbuf,
-                            self.out_vr, self.out_idx, self.out_off, self.progress,
-                            self.ramp_int, self.ramp_real, self.ramp_vr, self.ramp_value,
-                            self.rec_int, self.rec_slots, self.rec_rows, self.records,
-                            self.marks, report)
+                run_segment(k, stop, t0, h, segment)
                 for obs, rows in zip(self.recorders, self.rec_rows):
                     obs.compiled_sync(int(rows))
                 self.k = k = int(report[0])

@@ -90,8 +90,8 @@ class Result:
         Which time loop ran: ``"compiled"`` (:mod:`cosim.master.compiled`) or ``"python
         (why)"``, the reason the compiled loop could not take the run.
     jit_time : float
-        Seconds this run spent importing numba and loading the compiled loop (0 when an
-        earlier run of the process loaded it); part of the set-up before ``loop_began``.
+        Seconds this run spent loading the compiled loop (0 when an earlier run of the
+        process loaded it); part of the set-up before ``loop_began``.
     """
 
     df: object

@@ -136,9 +136,9 @@ def run_timings(t0: float, duration: float, result, stamps: dict | None = None) 
       instantiated), the plan and the initialisation;
     - ``stepping``: the time loop (:attr:`cosim.master.execution.Result.wall_time`);
     - ``finish``: terminating the slaves, the recordings as DataFrames, the metrics;
-    - ``jit_in_setup``: the part of ``setup`` spent importing numba and loading the compiled
-      time loop (0 when the process had loaded it before, as a ``cosim run`` child and a batch
-      row do: they record that load as ``jit``, before the duration like ``imports``).
+    - ``jit_in_setup``: the part of ``setup`` spent loading the compiled time loop (0 when
+      the process had loaded it before, as a ``cosim run`` child and a batch row do: they
+      record that load as ``jit``, before the duration like ``imports``).
 
     With the ``stamps`` of :func:`run_resolved` (``records``, ``built``, ``ran``:
     ``perf_counter`` readings), ``setup_parts`` splits the set-up into ``fmu_records`` (the
