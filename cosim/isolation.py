@@ -67,6 +67,10 @@ class SpoolingRecorder(Recorder):
     file-system fault, about 0.3 ms more over a 0.3 s liftoff's 500 kB).
     """
 
+    #: Its rows are the Recorder's, in the spool's memory: the compiled loop takes them (and
+    #: writes ``row_mark`` after each, :mod:`cosim.master.native_loop`).
+    compiled_rows = True
+
     def __init__(self, variables, interval, work_dir: Path):
         super().__init__(variables, interval)
         self._work_dir = Path(work_dir)
@@ -100,7 +104,7 @@ class SpoolingRecorder(Recorder):
 
     def _record(self, k: int) -> None:
         super()._record(k)
-        self.row_mark[0] = self._rows  # the compiled loop writes it itself (native_loop)
+        self.row_mark[0] = self._rows
 
 
 def _write_zeros(fd: int, size: int) -> None:

@@ -167,6 +167,8 @@ def test_the_compiled_loop_allocates_nothing_per_step(monkeypatch):
     from cosim.master.observers import Recorder
 
     class Probe(Recorder):
+        compiled_rows = True   # records as the Recorder does
+
         def __init__(self):
             super().__init__(["plant.x"])
             self.marks = {}
@@ -223,3 +225,35 @@ def test_the_crash_spool_is_written_by_the_compiled_loop_without_returning(tmp_p
     assert syncs == [3001]
     assert spools[False] == spools[True]
     assert np.frombuffer(spools[False], dtype=np.int64, count=1)[0] == 3001
+
+
+def test_a_cosim_run_child_and_a_batch_row_take_the_compiled_loop(tmp_path, monkeypatch):
+    """Where engineers meet the loop: ``cosim run`` records through the crash spool of its child
+    (``cosim.isolation.SpoolingRecorder``) and a local batch row does too; both must run the
+    compiled loop, not fall back to the Python one because of their recorder (a subclass of
+    the Recorder, which the compiled loop takes only when the subclass says so itself)."""
+    import subprocess
+    import sys
+
+    from cosim.isolation import SpoolingRecorder
+    from cosim.master.compiled import _recorder_ready
+    from cosim.master.observers import Recorder
+
+    class Unsaid(Recorder):
+        pass
+
+    assert _recorder_ready(SpoolingRecorder(None, None, tmp_path)) and not _recorder_ready(Unsaid())
+    monkeypatch.delenv("COSIM_LOOP", raising=False)
+    cli = [sys.executable, "-m", "cosim.cli"]
+    done = subprocess.run(cli + ["run", "scenarios/amb_liftoff_vssvs.toml", "--no-report",
+                                 "--out", str(tmp_path / "run")], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    batch = tmp_path / "one.csv"
+    batch.write_text(f"run_id,scenario\npid,{SCENARIOS / 'amb_5000rpm_pid.toml'}\n")
+    done = subprocess.run(cli + ["batch", str(batch), "--no-report", "--workers", "1", "--out",
+                                 str(tmp_path / "batch")], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    for folder in (tmp_path / "run", tmp_path / "batch" / "pid"):
+        assert json.loads((folder / "run.json").read_text())["loop"] == "compiled", folder

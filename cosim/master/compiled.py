@@ -6,8 +6,8 @@ C functions (:meth:`cosim.slaves.fmu_slave.FmuSlave.native_fmi2`: Real variables
 conversion) or a plain Python slave that offers a compiled kernel (``compiled_kernel(h)``
 returning a :class:`Kernel`: the decentralised PID and the VSSVS controller); the algorithm is
 :class:`~cosim.master.algorithm.GaussSeidel` or :class:`~cosim.master.algorithm.Jacobi`; every
-observer is a recorder that knows how to take the compiled loop's rows (a class defining
-``compiled_sync`` itself); events are timed (``at``), their actions are
+observer is a recorder whose class declares in its own body that the compiled loop may take
+its rows (``compiled_rows = True``); events are timed (``at``), their actions are
 :class:`~cosim.master.actions.SetValue` or :class:`~cosim.master.actions.Ramp`, and a ramp
 writes an FMU variable. Everything else (``when`` conditions, typed and String links, Model
 Exchange and FMI 3.0 slaves, third-party Python slaves, other observers) runs the Python loop.
@@ -87,7 +87,9 @@ def warm() -> float:
 
 
 def _recorder_ready(obs) -> bool:
-    return "compiled_sync" in type(obs).__dict__
+    """Whether the recorder's own class (not a base) declares ``compiled_rows``
+    (:class:`~cosim.master.observers.Recorder`)."""
+    return type(obs).__dict__.get("compiled_rows") is True
 
 
 def compiled_loop(execution, plan, ordered, events):

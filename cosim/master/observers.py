@@ -99,9 +99,13 @@ class Recorder(Observer):
         if k % self._every == 0:
             self._record(k)
 
-    #: The compiled loop (:mod:`cosim.master.compiled`) takes this recorder's rows into its
-    #: arrays itself and hands the count over with ``compiled_sync`` after each segment; a
-    #: subclass that records differently takes the Python loop unless it defines its own.
+    #: The compiled loop (:mod:`cosim.master.compiled`) may take this class's rows into its
+    #: array itself (row j: the values at the slots after base step j * every) and hand the
+    #: count over with ``compiled_sync`` after each segment. Read from the class's own body,
+    #: never inherited: a subclass that records differently takes the Python loop unless it
+    #: says so too.
+    compiled_rows = True
+
     def compiled_sync(self, rows: int) -> None:
         """The compiled loop has taken rows up to ``rows`` (exclusive)."""
         self._rows = rows
