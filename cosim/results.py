@@ -25,6 +25,7 @@ import json
 import math
 import os
 import platform
+import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -356,8 +357,10 @@ def fmu_record(path: Path | str, guid: str) -> dict:
 
 
 def versions() -> dict:
-    """Versions of Python, cosim and the numerical packages a result depends on (looked up
-    once per process: importlib.metadata costs about 30 ms a call, twice per batch row)."""
+    """Versions of Python, cosim and the numerical packages a result depends on, looked up
+    once per process: a package imported already says its own (``__version__``, the version
+    of the code that runs), the others are read from their installed metadata
+    (importlib.metadata, about 6 ms a package)."""
     if not _VERSIONS:
         _VERSIONS.update(_look_up_versions())
     return dict(_VERSIONS)
@@ -371,6 +374,10 @@ def _look_up_versions() -> dict:
 
     out = {"python": platform.python_version(), "platform": platform.platform()}
     for pkg in ("cosim", "fmpy", "numpy", "scipy", "pandas", "pyarrow"):
+        own = getattr(sys.modules.get(pkg), "__version__", None)
+        if isinstance(own, str):
+            out[pkg] = own
+            continue
         try:
             out[pkg] = im.version(pkg)
         except im.PackageNotFoundError:

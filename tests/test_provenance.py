@@ -141,3 +141,29 @@ def test_every_paper_scenario_declares_its_experiment():
 def _oscillator_raw() -> dict:
     from cosim.toml_compat import tomllib
     return tomllib.loads(OSCILLATOR.read_text())
+
+
+def test_the_recorded_versions_are_the_installed_packages_versions():
+    """run.json ``versions``: read from the imported packages' ``__version__`` where they have
+    one (cheaper than the metadata), which must say what the installed metadata says; the
+    same in a fresh interpreter that imported none of them (the metadata then)."""
+    import importlib.metadata as im
+
+    import fmpy
+    import numpy
+    import pandas
+    import pyarrow
+
+    from cosim import results
+    expected = {p: im.version(p) for p in ("fmpy", "numpy", "scipy", "pandas", "pyarrow")}
+    assert [m.__version__ for m in (fmpy, numpy, pandas, pyarrow)] == [
+        expected[p] for p in ("fmpy", "numpy", "pandas", "pyarrow")]
+    results._VERSIONS.clear()
+    here = results.versions()
+    fresh = json.loads(subprocess.run(
+        [sys.executable, "-c", "import json; from cosim.results import versions; "
+         "print(json.dumps(versions()))"], cwd=ROOT, capture_output=True, text=True,
+        check=True).stdout)
+    assert {p: here[p] for p in expected} == expected == {p: fresh[p] for p in expected}
+    import cosim
+    assert here["cosim"] == fresh["cosim"] == cosim.__version__
