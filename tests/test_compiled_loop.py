@@ -257,3 +257,33 @@ def test_a_cosim_run_child_and_a_batch_row_take_the_compiled_loop(tmp_path, monk
     assert done.returncode == 0, done.stderr[-2000:]
     for folder in (tmp_path / "run", tmp_path / "batch" / "pid"):
         assert json.loads((folder / "run.json").read_text())["loop"] == "compiled", folder
+
+
+def test_a_recorder_whose_rows_are_not_plain_memory_takes_the_python_loop(monkeypatch):
+    """The C loop writes a recorder's rows by address: a recorder class that declares
+    ``compiled_rows`` but keeps its rows in another layout (here every other column of a
+    wider array) is refused with the reason, and the Python loop records it correctly."""
+    from cosim.master.observers import Recorder
+
+    class Strided(Recorder):
+        compiled_rows = True
+
+        def setup(self, columns, units, scales, source, slots, every, capacity, start_tick,
+                  step_ticks):
+            super().setup(columns, units, scales, source, slots, every, capacity, start_tick,
+                          step_ticks)
+            self._data = np.zeros((capacity, 2 * len(columns)))[:, ::2]
+
+    monkeypatch.delenv("COSIM_LOOP", raising=False)
+    scenario = load_scenario(SCENARIOS / "amb_liftoff_pid.toml",
+                             {"experiment.stop_time": "0.02 s"})
+    ex = build_execution(scenario.resolved)
+    strided = ex.add_observer(Strided(["plant.x", "plant.y"]))
+    result = ex.run(until=scenario.resolved["experiment"]["stop_time"])
+    assert result.loop.startswith("python (a recorder's rows are not float64 rows in memory"), \
+        result.loop
+    plain = build_execution(scenario.resolved)
+    reference = plain.add_observer(Recorder(["plant.x", "plant.y"]))
+    assert plain.run(until=scenario.resolved["experiment"]["stop_time"]).loop == "compiled"
+    np.testing.assert_array_equal(strided.dataframe().to_numpy(),
+                                  reference.dataframe().to_numpy())

@@ -141,7 +141,10 @@ def compiled_loop(execution, plan, ordered, events):
         if type(c.event.action) is Ramp and (id(c.entry.slave) not in fmus or c.entry.slave
                                              .native_fmi2(np.array([c.var.ref])) is None):
             return None, f"a ramp on {c.event.action.target!r}, not an FMU's Real variable"
-    return CompiledLoop(execution, plan, ordered, events, kernels, jit), None
+    try:
+        return CompiledLoop(execution, plan, ordered, events, kernels, jit), None
+    except ValueError as exc:
+        return None, str(exc)
 
 
 class CompiledLoop:
@@ -231,8 +234,12 @@ class CompiledLoop:
         ramps' are set by ``_no_ramps`` / ``_take_ramps``)."""
         import ctypes
 
+        # The C loop indexes plain memory: float64 values one after the other (rows of them
+        # for a recorder, as Recorder.setup allocates them).
+        for what, array in (("the bus", self.bus), ("the progress array", self.progress)):
+            if array.dtype != np.float64 or not array.flags.c_contiguous:
+                raise ValueError(f"{what} is not float64 values in one block")
         for data in self.records:
-            # Rows of float64 one after the other in memory, as Recorder.setup allocates them.
             if data.dtype != np.float64 or data.ndim != 2 or (data.shape[1] > 1 and
                                                                data.strides[1] != 8):
                 raise ValueError(f"a recorder's rows are not float64 rows in memory: "
