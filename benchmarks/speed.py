@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -372,11 +373,13 @@ def batch(quick: bool) -> None:
     cmd = "cosim batch scenarios/paper.csv --out DIR --workers {n} --rerun"
     configs = (("1 worker, no report", 1, False), ("2 workers, no report", 2, False),
                ("2 workers, with report", 2, True))
-    times = {label: float("inf") for label, _, _ in configs}
+    times: dict[str, list[float]] = {label: [] for label, _, _ in configs}
     status = {label: "" for label, _, _ in configs}
     # Best of alternating repeats, as elsewhere: the first batch on a machine also compiles the
-    # time loop once (cached beside the built FMUs), which no later run pays.
-    for _ in range(1 if quick else 3):
+    # time loop once (cached beside the built FMUs), which no later run pays, and the project
+    # VM's speed drifts with its host (a pure-Python loop took 0.28-0.42 s within a minute),
+    # so five repeats; the medians show the spread.
+    for _ in range(1 if quick else 5):
         for label, workers, report in configs:
             with tempfile.TemporaryDirectory() as tmp:
                 args = [sys.executable, "-m", "cosim.cli", "batch", "scenarios/paper.csv",
@@ -384,15 +387,18 @@ def batch(quick: bool) -> None:
                             [] if report else ["--no-report"])
                 start = time.perf_counter()
                 done = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
-                times[label] = min(times[label], time.perf_counter() - start)
+                times[label].append(time.perf_counter() - start)
             if done.returncode != 0:
                 status[label] = f" (exit {done.returncode})"
+    best = {label: min(t) for label, t in times.items()}
+    median = {label: statistics.median(t) for label, t in times.items()}
     for label, workers, report in configs:
-        row(f"paper.csv batch, {label}", f"{times[label]:.1f} s{status[label]}",
-            "<= 10 s" if report else "-",
+        row(f"paper.csv batch, {label}", f"{best[label]:.1f} s (median {median[label]:.1f} s of "
+            f"{len(times[label])}){status[label]}", "<= 10 s" if report else "-",
             cmd.format(n=workers) + ("" if report else " --no-report"))
-    ratio = times["1 worker, no report"] / times["2 workers, no report"]
-    row("paper.csv batch, 2 workers against 1", f"x{ratio:.2f}", ">= 1.8x",
+    one, two = "1 worker, no report", "2 workers, no report"
+    row("paper.csv batch, 2 workers against 1", f"x{best[one] / best[two]:.2f} on the best runs "
+        f"(x{median[one] / median[two]:.2f} on the medians)", ">= 1.8x",
         "the two commands above")
 
 

@@ -25,7 +25,6 @@ import sys
 import tempfile
 import zipfile
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 from cosim.errors import CosimError
 from cosim.package_data import fmu_sources
@@ -215,6 +214,7 @@ def unit_definitions_xml(units) -> list[str]:
     """``<UnitDefinitions>`` lines (FMI 2.0 and 3.0 alike) for the dimensioned ``units`` among
     the given names, with their SI base exponents and display units; none if all are
     dimensionless."""
+    from xml.sax.saxutils import quoteattr  # here: it imports urllib (11 ms a process)
     used = sorted(set(units) - set(_DIMENSIONLESS))
     if not used:
         return []
@@ -232,6 +232,7 @@ def unit_definitions_xml(units) -> list[str]:
 
 def log_categories_xml(categories) -> list[str]:
     """``<LogCategories>`` lines (FMI 2.0 and 3.0 alike) of the C table's categories."""
+    from xml.sax.saxutils import quoteattr
     if not categories:
         return []
     return (["  <LogCategories>"]
@@ -242,6 +243,7 @@ def log_categories_xml(categories) -> list[str]:
 
 def model_description_xml(desc: dict) -> str:
     """modelDescription.xml (FMI 2.0, ME + CS) from a plant's self-description."""
+    from xml.sax.saxutils import quoteattr
     variables = desc["variables"]
     index = {v["name"]: k + 1 for k, v in enumerate(variables)}
     state_name = {v["state"]: v["name"] for v in variables if v["state"] >= 0}
