@@ -540,3 +540,36 @@ def test_bearing_orbits_figure_is_matplotlibs():
             ax.set_xlim(-275.0, 275.0)
             ax.set_ylim(-275.0, 275.0)
         _assert_same_as_matplotlib(_svg(uri), fig)
+
+
+def test_rows_forked_after_the_font_was_opened_read_their_own_glyphs():
+    """The fork server's warm-up opens the font (text widths of its figures); two rows forked
+    from it measure glyphs at the same time. Each child must read its own copy of the file:
+    sharing the parent's file offset made FreeType fail ("invalid outline", "too many hints")
+    or return a wrong advance. Every glyph of the font's first pages, measured three times in
+    two children at once, equals a font opened afresh."""
+    import os
+
+    from matplotlib import font_manager
+    from matplotlib.ft2font import FT2Font
+
+    S.text_width("warm-up", 10.0)            # the font opened before the fork
+    path = font_manager.findfont("DejaVu Sans")
+    fresh = FT2Font(path)
+    fresh.set_size(100.0, 72.0)
+    chars = [c for c in range(0x20, 0x2000) if fresh.get_char_index(c)]
+    want = {c: fresh.load_char(c).linearHoriAdvance for c in chars}
+    children = []
+    for _ in range(2):
+        pid = os.fork()
+        if pid == 0:   # the child's verdict is its exit status: 0 right, 1 wrong, 2 an error
+            code = 2
+            try:
+                wrong = sum(S._font(path).load_char(c).linearHoriAdvance != want[c]
+                            for _ in range(3) for c in chars)
+                code = 1 if wrong else 0
+            finally:
+                os._exit(code)
+        children.append(pid)
+    statuses = [os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) for pid in children]
+    assert statuses == [0, 0]

@@ -24,6 +24,7 @@ from __future__ import annotations
 import base64
 import functools
 import math
+import os
 from dataclasses import dataclass, field
 from xml.sax.saxutils import escape, quoteattr
 
@@ -69,6 +70,14 @@ def _font(path: str):
     font = FT2Font(path)
     font.set_size(100.0, 72.0)  # 100 px per em: advances read in hundredths of an em
     return font
+
+
+# FreeType reads a glyph from the font file when first asked for it, through the file FT2Font
+# opened: a process forked after that (a batch row from the fork server, whose warm-up draws
+# figures) would share the file's offset with its siblings, and two rows reading glyphs at
+# once got each other's bytes: "invalid outline" errors, or a wrong advance without one. A
+# child opens the font again; the advances measured before the fork stay cached.
+os.register_at_fork(after_in_child=_font.cache_clear)
 
 
 def text_width(text: str, size_pt: float) -> float:
