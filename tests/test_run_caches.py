@@ -339,6 +339,54 @@ def test_functions_bound_on_first_call_have_fmpy_s_own_prototypes(fmi, tmp_path)
     lazy.freeLibrary()
 
 
+def test_a_prototype_read_from_the_function_is_the_one_inspect_reads():
+    """The prototypes read from a method's code and annotations equal ``inspect.signature``'s
+    for every FMI method of fmpy's four classes; a function they cannot describe (wrapped,
+    keyword-only arguments, annotations as text) takes the signature instead."""
+    import functools
+
+    from fmpy.fmi2 import FMU2Model, FMU2Slave
+    from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+    from cosim.slaves import fmu_binding
+
+    seen = 0
+    for cls in (FMU2Slave, FMU2Model, FMU3Slave, FMU3Model):
+        for name in dir(cls):
+            if name.startswith(("fmi2", "fmi3")) and callable(getattr(cls, name)):
+                fn = getattr(cls, name)
+                assert fmu_binding._plain_prototype(fn) == \
+                    fmu_binding._signature_prototype(fn), f"{cls.__name__}.{name}"
+                seen += 1
+    assert seen > 150
+
+    def plain(self, a, b): ...
+
+    def keyword_only(self, a, *, b): ...
+
+    def as_text(self, a: int) -> int: ...   # text: this file's annotations are postponed
+
+    plain.__annotations__ = {"a": int, "b": bytes, "return": int}
+    keyword_only.__annotations__ = {"a": int, "b": int, "return": int}
+
+    @functools.wraps(plain)
+    def wrapped(*args, **kwargs): ...
+
+    assert fmu_binding._plain_prototype(plain) == (["a", "b"], [int, bytes], fmu_binding.c_int)
+    for fn in (keyword_only, as_text, wrapped):
+        assert fmu_binding._plain_prototype(fn) is None
+
+
+def test_the_design_code_tag_is_the_source_that_runs_and_follows_an_edit(tmp_path, monkeypatch):
+    """R's cache key carries the tag of the design module's source as imported; the same
+    module with one more line gives another tag, so an edited design misses the cache."""
+    assert design._code_tag() == design._source_tag()
+    edited = tmp_path / "vssvs.py"
+    edited.write_bytes(Path(design.__file__).read_bytes() + b"# one more line\n")
+    monkeypatch.setattr(design, "__file__", str(edited))
+    assert design._source_tag() != design._code_tag()
+
+
 def test_an_archive_check_is_kept_per_content_and_limits(caches, monkeypatch):
     from cosim.errors import ConfigurationError
 

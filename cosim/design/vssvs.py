@@ -156,7 +156,6 @@ def design_vssvs(A, B, k1, k2, Q0=None, u0: float = PAPER_U0, units: str = "") -
 
 
 _R_SOLVED: dict[str, tuple[np.ndarray, bool]] = {}
-_CODE_TAG: list[str] = []
 
 
 def design_cache_dir() -> Path:
@@ -168,15 +167,21 @@ def design_cache_dir() -> Path:
 
 def _code_tag() -> str:
     """What else R depends on: this module's and the axis model's source, numpy's and
-    scipy's versions (LAPACK), Python's."""
-    if not _CODE_TAG:
-        from cosim.design import linearize
-        h = hashlib.sha256()
-        for module in (sys.modules[__name__], linearize):
-            h.update(Path(module.__file__).read_bytes())
-        h.update(f"{np.__version__} {scipy.__version__} {sys.version}".encode())
-        _CODE_TAG.append(h.hexdigest())
-    return _CODE_TAG[0]
+    scipy's versions (LAPACK), Python's. Read when this module is imported: the source of
+    the code the process runs (a file edited later is not what runs), and a constant of the
+    process, so a batch's rows forked from its fork server, which imported the controllers,
+    do not read and hash the two files again in every row (about 0.15 ms of each row's
+    set-up)."""
+    return _CODE_TAG
+
+
+def _source_tag() -> str:
+    from cosim.design import linearize
+    h = hashlib.sha256()
+    for module in (sys.modules[__name__], linearize):
+        h.update(Path(module.__file__).read_bytes())
+    h.update(f"{np.__version__} {scipy.__version__} {sys.version}".encode())
+    return h.hexdigest()
 
 
 def controller_r(k_s: float, k_i: float, m: float, k1) -> tuple[np.ndarray, bool]:
@@ -390,3 +395,6 @@ def design_from_args(paper: bool, plant: str | None, axis: str = "x",
     d = axis_design(model, k1, k2, u0, q0)
     return "\n".join([f"plant {lin.source}, axis {axis}: k_s = {model.k_s / 1e3:.4f} N/mm, "
                       f"k_i = {model.k_i:.4f} N/A, m = {model.m:g} kg", d.format()])
+
+
+_CODE_TAG = _source_tag()

@@ -25,19 +25,53 @@ _CLASSES: dict[type, type] = {}
 
 def _prototype(cls: type, name: str) -> tuple[list, list, object]:
     """(argument names, argtypes, restype) of fmpy's method ``name`` of ``cls``, as fmpy's
-    ``_loadFunctions`` derives them from its annotations; read once per class."""
+    ``_loadFunctions`` derives them from its annotations; read once per class.
+
+    A plain function's parameters and annotations are read from the function itself
+    (``__code__``, ``__annotations__``: about 10 us) instead of ``inspect.signature``
+    (about 40 us, six to a dozen of them in every run's first FMU); anything else (a wrapped
+    function, annotations kept as text, keyword-only or variable arguments) goes through
+    :func:`_signature_prototype`, which gives the same for a plain function (tested on every
+    FMI method of fmpy's classes)."""
     key = (cls, name)
     found = _PROTOTYPES.get(key)
     if found is None:
-        sig = inspect.signature(getattr(cls, name))
-        params = list(sig.parameters.values())[1:]    # without self
-        argtypes = [typing.get_args(p.annotation)[0]
-                    if isinstance(p.annotation, types.UnionType) else p.annotation
-                    for p in params]
-        restype = sig.return_annotation
-        restype = c_char_p if restype is bytes else c_int if restype is int else restype
-        found = _PROTOTYPES[key] = ([p.name for p in params], argtypes, restype)
+        found = _PROTOTYPES[key] = _plain_prototype(getattr(cls, name)) or \
+            _signature_prototype(getattr(cls, name))
     return found
+
+
+def _plain_prototype(fn) -> tuple[list, list, object] | None:
+    """The prototype of a plain function from its code object and annotations, or None where
+    that is not what ``inspect.signature`` would read."""
+    code = getattr(fn, "__code__", None)
+    annotations = getattr(fn, "__annotations__", None)
+    if code is None or not isinstance(annotations, dict) or hasattr(fn, "__wrapped__") \
+            or code.co_kwonlyargcount or code.co_flags & (inspect.CO_VARARGS
+                                                         | inspect.CO_VARKEYWORDS):
+        return None
+    names = list(code.co_varnames[1:code.co_argcount])    # without self
+    if any(isinstance(a, str) for a in annotations.values()):
+        return None
+    argtypes = [_argtype(annotations.get(n, inspect.Parameter.empty)) for n in names]
+    return names, argtypes, _restype(annotations.get("return", inspect.Signature.empty))
+
+
+def _signature_prototype(fn) -> tuple[list, list, object]:
+    """The prototype as fmpy's ``_loadFunctions`` reads it, through ``inspect.signature``."""
+    sig = inspect.signature(fn)
+    params = list(sig.parameters.values())[1:]    # without self
+    return ([p.name for p in params], [_argtype(p.annotation) for p in params],
+            _restype(sig.return_annotation))
+
+
+def _argtype(annotation):
+    return typing.get_args(annotation)[0] if isinstance(annotation, types.UnionType) \
+        else annotation
+
+
+def _restype(annotation):
+    return c_char_p if annotation is bytes else c_int if annotation is int else annotation
 
 
 class _Functions(dict):
