@@ -269,6 +269,12 @@ def test_compute_metrics_takes_a_recording_of_numbers_as_one_block_with_the_same
     assert values is not None and list(where) == list(numbers.columns)
     assert np.shares_memory(values, block)
     assert core._float_block(mixed) == (None, {})
+    # A repeated label or no time column: column by column (a label would name two views).
+    repeated = pd.DataFrame(block.T, columns=["time", "plant.x", "plant.x", "plant.z",
+                                              "plant.contact"], copy=False)
+    untimed = numbers.rename(columns={"time": "t"})
+    assert core._float_block(repeated) == (None, {})
+    assert core._float_block(untimed) == (None, {})
     got = compute_metrics(numbers, spec)
     assert got["settling_time_z"] is None and got["settling_time_x"] is not None
     assert compute_metrics(mixed, spec) == got

@@ -155,7 +155,7 @@ def design_vssvs(A, B, k1, k2, Q0=None, u0: float = PAPER_U0, units: str = "") -
     return VssvsDesign(A, B, k1, k2, Q0, float(u0), R, Q1, eig0, eig1, checks, k1rk1, v_g, units)
 
 
-_R_SOLVED: dict[str, tuple[np.ndarray, bool]] = {}
+_R_SOLVED: dict[tuple[str, ...], tuple[np.ndarray, bool]] = {}
 
 
 def design_cache_dir() -> Path:
@@ -198,11 +198,14 @@ def controller_r(k_s: float, k_i: float, m: float, k1) -> tuple[np.ndarray, bool
     for bit (tested).
     """
     inputs = [float(v).hex() for v in (k_s, k_i, m, *np.asarray(k1, dtype=float).ravel())]
-    inputs += [v.hex() for v in paper_q0_si().ravel().tolist()] + [_code_tag()]
-    key = hashlib.sha256(json.dumps(inputs).encode()).hexdigest()
-    hit = _R_SOLVED.get(key)
+    # In this process an answer is found by the inputs' bits themselves; the digest names
+    # the file (Q(0) and the code are the same for every call of a process).
+    memo = tuple(inputs)
+    hit = _R_SOLVED.get(memo)
     if hit is not None:
         return hit[0].copy(), hit[1]
+    inputs += [v.hex() for v in paper_q0_si().ravel().tolist()] + [_code_tag()]
+    key = hashlib.sha256(json.dumps(inputs).encode()).hexdigest()
     path = design_cache_dir() / f"vssvs-r-{key}.json"
     try:
         data = json.loads(path.read_text())
@@ -216,7 +219,7 @@ def controller_r(k_s: float, k_i: float, m: float, k1) -> tuple[np.ndarray, bool
         solved = (d.R, d.checks["step 1: A - B k1' is Hurwitz"])
         write_quietly(path, json.dumps({"inputs": inputs, "hurwitz": solved[1],
                                          "R": [v.hex() for v in d.R.ravel().tolist()]}))
-    _R_SOLVED[key] = solved
+    _R_SOLVED[memo] = solved
     return solved[0].copy(), solved[1]
 
 

@@ -348,13 +348,19 @@ def _float_block(df: pd.DataFrame) -> tuple[np.ndarray | None, dict[str, int]]:
     where a Series per column costs about 20 us (a third of a liftoff's metrics)."""
     manager = getattr(df, "_mgr", None)
     # pandas' own flag; without it (another pandas) the columns are taken one by one.
-    if not getattr(manager, "is_single_block", False) or "time" not in df.columns \
-            or not df.columns.is_unique or len(df.columns) == 0:
+    if not getattr(manager, "is_single_block", False):
+        return None, {}
+    # The labels as a list: asking the frame's Index whether it holds "time" or repeats a
+    # label builds its hash table first (about 0.2 ms, more than the rest of this function),
+    # and nothing in a run's metrics looks a label up in it.
+    labels = df.columns.tolist()
+    where = {name: i for i, name in enumerate(labels)}
+    if "time" not in where or len(where) != len(labels):
         return None, {}
     values = df.to_numpy(copy=False)
     if values.dtype != np.float64 or not np.may_share_memory(values, manager.blocks[0].values):
         return None, {}
-    return values, {name: i for i, name in enumerate(df.columns)}
+    return values, where
 
 
 def _as_read(definition: MetricDefinition, name: str, values: np.ndarray) -> np.ndarray:
