@@ -234,6 +234,8 @@ def test_a_law_loaded_from_disk_is_the_compiled_one(caches):
     c = controller.VSSVS()
     c.name = "controller"
     c.instantiate(0.0, {})
+    assert not controller._LAWS          # built at the first step in Python, not before
+    c.step(0.0, 1e-4)
     source = next(iter(controller._LAWS))
     files = list(Path(os.environ["COSIM_DESIGN_CACHE_DIR"]).glob("vssvs-law-*.marshal"))
     assert len(files) == 1
@@ -242,6 +244,7 @@ def test_a_law_loaded_from_disk_is_the_compiled_one(caches):
     assert loaded == compile(source, "<VSSVS law>", "exec")
     # Another law (one gain changed): another entry, compiled from its own source.
     c.instantiate(0.0, {"k2p_x": controller.DEFAULTS["x"]["k2p"] * 1.01})
+    c.step(0.0, 1e-4)
     assert len(list(Path(os.environ["COSIM_DESIGN_CACHE_DIR"]).glob("vssvs-law-*"))) == 2
     # A damaged entry is compiled again.
     files[0].write_bytes(b"\x00garbage")

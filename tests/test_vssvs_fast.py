@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cosim.controllers import vssvs
 from cosim.controllers.vssvs import VSSVS
 
 REFERENCE = Path(__file__).parent / "fixtures" / "controller_reference.npz"
@@ -46,7 +47,7 @@ def _controller(params, fast=True):
     c = VSSVS(**params)
     c.name = "c"
     c.instantiate(0.0, {})
-    assert (c._law is not None) == fast or not fast
+    assert c._law is vssvs._Unbuilt     # built at the first step in Python
     if not fast:
         c._law = None  # the loop in VSSVS.step
         original = c._load
@@ -144,3 +145,25 @@ def test_fast_controller_follows_the_papers_law(case):
     # The input reaches every regime of the law: u_s = 0, 0 < p < 1, p = 1, the clip.
     assert (paper[:, 6:] == 0).any() and ((paper[:, 3:6] > 0) & (paper[:, 3:6] < 1)).any()
     assert (paper[:, 3:6] == 1).any() and (np.abs(paper[:, :3]) == c.p.i_max).any()
+
+
+def test_the_law_is_built_at_the_first_step_in_python_and_never_on_the_compiled_loop():
+    """A liftoff on the compiled loop steps the C kernel and leaves the specialised law
+    unbuilt; its first step in Python builds it (and the run above equals the loop's)."""
+    from cosim.scenario import load_scenario
+    from cosim.scenario.build import build_execution
+
+    scenario = Path(__file__).resolve().parent.parent / "scenarios" / "amb_liftoff_vssvs.toml"
+    resolved = load_scenario(scenario, {"experiment.stop_time": "5 ms"}).resolved
+    ex = build_execution(resolved)
+    result = ex.run(until=resolved["experiment"]["stop_time"])
+    controllers = [e.slave for e in ex.system.slaves if isinstance(e.slave, VSSVS)]
+    assert result.loop == "compiled" and result.error is None and len(controllers) == 1
+    assert controllers[0]._law is vssvs._Unbuilt
+    # A snapshot taken before the first step restores a controller that still builds it.
+    c = _controller({})
+    c.set_state(c.get_state())
+    t, q = _inputs()
+    np.testing.assert_array_equal(_run(c, t[:200], q[:200]), _run(_controller({}), t[:200],
+                                                                   q[:200]))
+    assert callable(c._law)

@@ -185,7 +185,9 @@ class VSSVS(PythonSlave):
         self.i_max = p.i_max
         self.ts = p.sample_period
         self._ideal_sensor = self.sensor.noise_std == 0.0 and self.sensor.lsb == 0.0
-        self._law = _specialised_law(self.axes, self.i_max, self.ts, self.deriv)
+        # Built at the first step in Python (:meth:`step`): a run on the compiled loop steps
+        # the C kernel instead and never calls it (0.15 ms of its set-up).
+        self._law = _Unbuilt
 
     def compiled_kernel(self, h: float):
         """This step compiled (:func:`cosim.controllers.kernels.vssvs_kernel`) for the
@@ -200,6 +202,8 @@ class VSSVS(PythonSlave):
         if not self.clock.due(t, h):
             return
         law = self._law
+        if law is _Unbuilt:
+            law = self._law = _specialised_law(self.axes, self.i_max, self.ts, self.deriv)
         if law is not None:
             q = self.inp.tolist()
             if not self._ideal_sensor:
@@ -314,6 +318,10 @@ def _specialised_law(axes, i_max: float, ts: float, deriv):
 
 
 _LAWS: dict[str, object] = {}
+
+class _Unbuilt:
+    """``VSSVS._law`` before its first step in Python: the specialised law is not built yet
+    (the class itself, which a snapshot's deep copy keeps as it is)."""
 
 
 def _compiled(source: str):
