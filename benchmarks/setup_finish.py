@@ -6,7 +6,8 @@ scenarios, this tree against another checkout, alternating in one run.
 
 Each repeat runs ``cosim run scenarios/<name>.toml --no-report`` once with this tree and once
 with the other (``PYTHONPATH`` set to each), so the two see the same load on a shared machine;
-the table gives the smallest set-up and finish of each (the least disturbed) and their ratio.
+the table gives the smallest set-up and finish of each (the least disturbed) and their
+median, with the ratios of both.
 ``--cold`` removes this tree's caches before every run of it (the shared extractions and kept
 modelDescriptions under ``COSIM_EXTRACT_DIR``, the solved designs under
 ``COSIM_DESIGN_CACHE_DIR``; both pointed at a temporary folder), which is what the first run
@@ -20,6 +21,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -50,6 +52,11 @@ def child_run(tree: Path, name: str, env: dict) -> dict:
         return json.loads((Path(tmp) / "run.json").read_text())["timings"]
 
 
+def _ms(values: list[float]) -> str:
+    """Smallest and median of ``values`` (s) in ms."""
+    return f"{min(values) * 1e3:.2f} (median {statistics.median(values) * 1e3:.2f})"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--against", required=True,
@@ -63,11 +70,12 @@ def main() -> None:
     env = dict(os.environ, COSIM_EXTRACT_DIR=str(caches / "fmus"),
                COSIM_DESIGN_CACHE_DIR=str(caches / "design"))
     print(f"cosim run ... --no-report, {a.repeat} alternating pairs, this tree ({ROOT}) against "
-          f"{other}; caches {'emptied before each run' if a.cold else 'kept'}; ms (smallest)")
+          f"{other}; caches {'emptied before each run' if a.cold else 'kept'}; ms, smallest "
+          "(median); the ratio of the smallest (of the medians)")
     print("| scenario | part | other | this | this/other |\n|---|---|---|---|---|")
     try:
         for name in SCENARIOS:
-            best: dict = {"this": {}, "other": {}}
+            seen: dict = {"this": {}, "other": {}}
             for _ in range(a.repeat):
                 for label, tree in (("other", other), ("this", ROOT)):
                     if a.cold and label == "this":
@@ -77,14 +85,18 @@ def main() -> None:
                              for p, v in t.pop(k, {}).items()}
                     t["setup + finish"] = t["setup"] + t["finish"]
                     for k, v in {**t, **parts}.items():
-                        best[label][k] = min(v, best[label].get(k, v))
+                        if isinstance(v, (int, float)):
+                            seen[label].setdefault(k, []).append(v)
             for part in ("setup", "finish", "setup + finish", "stepping", "imports"):
-                o, n = best["other"].get(part), best["this"].get(part)
+                o, n = seen["other"].get(part), seen["this"].get(part)
                 if o is None or n is None:
                     continue
-                print(f"| {name} | {part} | {o * 1e3:.2f} | {n * 1e3:.2f} | x{n / o:.2f} |")
-            for part in sorted(k for k in best["this"] if "_parts" in k or ": " in k):
-                print(f"| {name} | {part} | - | {best['this'][part] * 1e3:.2f} | - |")
+                print(f"| {name} | {part} | {_ms(o)} | {_ms(n)} | x{min(n) / min(o):.2f} "
+                      f"(median x{statistics.median(n) / statistics.median(o):.2f}) |")
+            for part in sorted(k for k in seen["this"] if "_parts" in k or ": " in k):
+                o, n = seen["other"].get(part), seen["this"][part]
+                ratio = f"x{min(n) / min(o):.2f}" if o else "-"
+                print(f"| {name} | {part} | {_ms(o) if o else '-'} | {_ms(n)} | {ratio} |")
         done = subprocess.run([sys.executable, "-c", IN_PROCESS, *SCENARIOS], cwd=ROOT, env=dict(
             env, PYTHONPATH=str(ROOT)), capture_output=True, text=True, check=True)
         print("\nin one process (cosim.scenario.run_resolved, no run folder), this tree; ms")
