@@ -279,17 +279,6 @@ def is_complete(run_dir: Path | str) -> bool:
         return False
 
 
-def sha256(path: Path | str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-_FILE_HASHES: dict[tuple, str] = {}
-
-
 def fmu_paths(resolved) -> list[str]:
     """Every string in ``resolved`` that names an existing ``.fmu`` file.
 
@@ -319,15 +308,6 @@ def fmu_paths(resolved) -> list[str]:
 _LEAVES = frozenset((float, int, bool, type(None)))
 
 
-def _file_hash(path: str) -> str:
-    """sha256 of a file, computed once per (path, size, mtime) in this process."""
-    st = os.stat(path)
-    key = (os.path.realpath(path), st.st_size, st.st_mtime_ns)
-    if key not in _FILE_HASHES:
-        _FILE_HASHES[key] = sha256(path)
-    return _FILE_HASHES[key]
-
-
 def python_sources(resolved) -> dict[str, str]:
     """``{"package.module:Class": source file}`` of the Python slaves of ``resolved`` (only the
     module that defines the class: edits in modules it imports need ``--rerun``)."""
@@ -351,11 +331,16 @@ def hash_resolved(resolved: dict) -> str:
     """sha256 of a resolved scenario together with the content hash of each FMU it uses and of
     the module of each Python slave, so an edited scenario, override, rebuilt FMU or edited
     controller changes the hash and the row is run again."""
+    # The files' sha256 through the one digest the FMU records and the shared extractions
+    # use (per file version in a process, an FMU's kept between processes): this run's FMU
+    # records have just asked for it, where a second digest of its own read and hashed each
+    # FMU again in every run and batch row.
+    from cosim.fmu_archive import file_digest
     try:
         text = canonical_json({
             "scenario": resolved,
-            "fmus": {p: _file_hash(p) for p in fmu_paths(resolved)},
-            "python": {t: _file_hash(p) for t, p in python_sources(resolved).items()}})
+            "fmus": {p: file_digest(p) for p in fmu_paths(resolved)},
+            "python": {t: file_digest(p) for t, p in python_sources(resolved).items()}})
     except (TypeError, ValueError) as exc:
         raise ConfigurationError(f"resolved scenario is not plain JSON data: {exc}") from None
     return hashlib.sha256(text.encode()).hexdigest()

@@ -55,3 +55,34 @@ def test_the_fmu_paths_of_a_scenario_are_those_of_the_recursive_walk(tmp_path):
     got = results.fmu_paths(made_up)
     assert got == _recursive_fmu_paths(made_up)
     assert [Path(p).name for p in got] == ["B.FMU", "a.fmu", "c.Fmu"]
+
+
+def test_the_scenario_hash_is_the_one_of_plain_file_digests_and_follows_an_edit(tmp_path):
+    """The hash of a resolved scenario is the sha256 of its canonical JSON with each FMU's and
+    each Python slave module's sha256 read from the file itself, as it was written first; an
+    FMU rewritten with other bytes changes it (the digest follows the file's version)."""
+    import hashlib
+    import shutil
+
+    resolved = load_scenario(LIFTOFF).resolved
+
+    def plain(path):
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+    def reference(data):
+        return hashlib.sha256(results.canonical_json({
+            "scenario": data,
+            "fmus": {p: plain(p) for p in _recursive_fmu_paths(data)},
+            "python": {t: plain(p) for t, p in results.python_sources(data).items()}})
+            .encode()).hexdigest()
+
+    assert results.hash_resolved(resolved) == reference(resolved)
+    copy = tmp_path / "plant.fmu"
+    shutil.copyfile(resolved["slaves"]["plant"]["fmu"], copy)
+    moved = dict(resolved, slaves=dict(resolved["slaves"], plant=dict(
+        resolved["slaves"]["plant"], fmu=str(copy))))
+    before = results.hash_resolved(moved)
+    assert before == reference(moved)
+    with open(copy, "ab") as f:        # another version of the file: another digest
+        f.write(b"\0")
+    assert results.hash_resolved(moved) == reference(moved) != before
