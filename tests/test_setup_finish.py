@@ -86,3 +86,30 @@ def test_the_scenario_hash_is_the_one_of_plain_file_digests_and_follows_an_edit(
     with open(copy, "ab") as f:        # another version of the file: another digest
         f.write(b"\0")
     assert results.hash_resolved(moved) == reference(moved) != before
+
+
+def test_a_variable_is_built_as_its_dataclass_declares_it():
+    """Variable's own __init__ takes the fields in their order with their declared defaults,
+    and the instance stays a frozen dataclass (equal, hashed, replaced, pickled, immutable)."""
+    import dataclasses
+    import inspect
+    import pickle
+
+    import pytest
+
+    from cosim.slaves.base import Variable
+
+    params = list(inspect.signature(Variable.__init__).parameters.values())[1:]
+    fields = dataclasses.fields(Variable)
+    assert [p.name for p in params] == [f.name for f in fields]
+    for p, f in zip(params, fields):
+        expected = inspect.Parameter.empty if f.default is dataclasses.MISSING else f.default
+        assert p.default == expected, f.name
+    v = Variable("x", 3, "output", "m", 0.5, "continuous", "gap", "exact", "Real", (("a", 1),))
+    assert dataclasses.astuple(v) == ("x", 3, "output", "m", 0.5, "continuous", "gap", "exact",
+                                      "Real", (("a", 1),))
+    assert Variable("x", 3, "output") == Variable(name="x", ref=3, causality="output")
+    assert hash(v) == hash(pickle.loads(pickle.dumps(v))) and pickle.loads(pickle.dumps(v)) == v
+    assert dataclasses.replace(v, unit="mm").unit == "mm" and v.unit == "m"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        v.unit = "mm"
