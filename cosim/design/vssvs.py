@@ -155,8 +155,7 @@ def design_vssvs(A, B, k1, k2, Q0=None, u0: float = PAPER_U0, units: str = "") -
     return VssvsDesign(A, B, k1, k2, Q0, float(u0), R, Q1, eig0, eig1, checks, k1rk1, v_g, units)
 
 
-_R_SOLVED: dict[str, tuple[np.ndarray, bool]] = {}
-_CODE_TAG: list[str] = []
+_R_SOLVED: dict[tuple[str, ...], tuple[np.ndarray, bool]] = {}
 
 
 def design_cache_dir() -> Path:
@@ -168,15 +167,21 @@ def design_cache_dir() -> Path:
 
 def _code_tag() -> str:
     """What else R depends on: this module's and the axis model's source, numpy's and
-    scipy's versions (LAPACK), Python's."""
-    if not _CODE_TAG:
-        from cosim.design import linearize
-        h = hashlib.sha256()
-        for module in (sys.modules[__name__], linearize):
-            h.update(Path(module.__file__).read_bytes())
-        h.update(f"{np.__version__} {scipy.__version__} {sys.version}".encode())
-        _CODE_TAG.append(h.hexdigest())
-    return _CODE_TAG[0]
+    scipy's versions (LAPACK), Python's. Read when this module is imported: the source of
+    the code the process runs (a file edited later is not what runs), and a constant of the
+    process, so a batch's rows forked from its fork server, which imported the controllers,
+    do not read and hash the two files again in every row (about 0.15 ms of each row's
+    set-up)."""
+    return _CODE_TAG
+
+
+def _source_tag() -> str:
+    from cosim.design import linearize
+    h = hashlib.sha256()
+    for module in (sys.modules[__name__], linearize):
+        h.update(Path(module.__file__).read_bytes())
+    h.update(f"{np.__version__} {scipy.__version__} {sys.version}".encode())
+    return h.hexdigest()
 
 
 def controller_r(k_s: float, k_i: float, m: float, k1) -> tuple[np.ndarray, bool]:
@@ -193,11 +198,14 @@ def controller_r(k_s: float, k_i: float, m: float, k1) -> tuple[np.ndarray, bool
     for bit (tested).
     """
     inputs = [float(v).hex() for v in (k_s, k_i, m, *np.asarray(k1, dtype=float).ravel())]
-    inputs += [v.hex() for v in paper_q0_si().ravel().tolist()] + [_code_tag()]
-    key = hashlib.sha256(json.dumps(inputs).encode()).hexdigest()
-    hit = _R_SOLVED.get(key)
+    # In this process an answer is found by the inputs' bits themselves; the digest names
+    # the file (Q(0) and the code are the same for every call of a process).
+    memo = tuple(inputs)
+    hit = _R_SOLVED.get(memo)
     if hit is not None:
         return hit[0].copy(), hit[1]
+    inputs += [v.hex() for v in paper_q0_si().ravel().tolist()] + [_code_tag()]
+    key = hashlib.sha256(json.dumps(inputs).encode()).hexdigest()
     path = design_cache_dir() / f"vssvs-r-{key}.json"
     try:
         data = json.loads(path.read_text())
@@ -211,7 +219,7 @@ def controller_r(k_s: float, k_i: float, m: float, k1) -> tuple[np.ndarray, bool
         solved = (d.R, d.checks["step 1: A - B k1' is Hurwitz"])
         write_quietly(path, json.dumps({"inputs": inputs, "hurwitz": solved[1],
                                          "R": [v.hex() for v in d.R.ravel().tolist()]}))
-    _R_SOLVED[key] = solved
+    _R_SOLVED[memo] = solved
     return solved[0].copy(), solved[1]
 
 
@@ -390,3 +398,6 @@ def design_from_args(paper: bool, plant: str | None, axis: str = "x",
     d = axis_design(model, k1, k2, u0, q0)
     return "\n".join([f"plant {lin.source}, axis {axis}: k_s = {model.k_s / 1e3:.4f} N/mm, "
                       f"k_i = {model.k_i:.4f} N/A, m = {model.m:g} kg", d.format()])
+
+
+_CODE_TAG = _source_tag()
