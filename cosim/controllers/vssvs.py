@@ -317,11 +317,12 @@ def _specialised_law(axes, i_max: float, ts: float, deriv):
     return namespace["law"]
 
 
-_LAWS: dict[str, object] = {}
-
 class _Unbuilt:
     """``VSSVS._law`` before its first step in Python: the specialised law is not built yet
     (the class itself, which a snapshot's deep copy keeps as it is)."""
+
+
+_LAWS: dict[str, object] = {}
 
 
 def _compiled(source: str):
