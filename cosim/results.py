@@ -292,19 +292,19 @@ _FILE_HASHES: dict[tuple, str] = {}
 
 def fmu_paths(resolved) -> list[str]:
     """Every string in ``resolved`` that names an existing ``.fmu`` file."""
-    found = []
-
-    def walk(obj):
+    # A loop over a stack rather than a recursive walk: a resolved scenario is some 500
+    # values, and the batch hashes every row of it before its first row starts.
+    found = set()
+    stack = [resolved]
+    while stack:
+        obj = stack.pop()
         if isinstance(obj, dict):
-            for v in obj.values():
-                walk(v)
+            stack.extend(obj.values())
         elif isinstance(obj, list):
-            for v in obj:
-                walk(v)
+            stack.extend(obj)
         elif isinstance(obj, str) and obj.lower().endswith(".fmu") and os.path.isfile(obj):
-            found.append(obj)
-    walk(resolved)
-    return sorted(set(found))
+            found.add(obj)
+    return sorted(found)
 
 
 def _file_hash(path: str) -> str:

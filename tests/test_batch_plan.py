@@ -4,17 +4,23 @@ outcome carries its experiment kind, so summary.csv needs no second read of run.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
 import pytest
 
+import cosim.fmu_build
 import cosim.scenario
+import cosim.scenario.resolve
 from cosim.batch import run_batch
 from cosim.batch.csv import parse_row
-from cosim.batch.plan import _resolve
+from cosim.batch.csv import read_batch_csv
+from cosim.batch.plan import _resolve, plan_rows
 from cosim.errors import ConfigurationError
+from cosim.results import _file_hash, canonical_json, hash_resolved, python_sources
 from cosim.scenario import load_scenario
+from cosim.scenario.resolve import shared_reads
 from tests.test_batch import SCENARIO, write_csv
 
 
@@ -56,13 +62,13 @@ def test_a_broken_file_is_the_scenario_at_fault_whatever_the_overrides(tmp_path)
 def test_a_failing_row_loads_its_scenario_once(tmp_path, monkeypatch):
     path = _with_event_and_facts(tmp_path)
     loads = []
-    real = cosim.scenario.load_scenario
+    real = cosim.scenario.resolve.load_data
 
     def counting(*args, **kwargs):
         loads.append(kwargs.get("overrides"))
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(cosim.scenario, "load_scenario", counting)
+    monkeypatch.setattr(cosim.scenario.resolve, "load_data", counting)
     header = ["run_id", "scenario", "controller.kp", "experiment.stop_time", "plant.x0"]
     row = parse_row(2, header, ["r", str(path), "80", "2 s", "1 kg"])
     # the resolution a planned row and a deferred one (resolved in its row process) share
@@ -89,3 +95,78 @@ def test_each_outcome_carries_the_experiment_kind_of_its_run_json(tmp_path):
         assert by_id["a"].kind == facts == "liftoff" and by_id["a"].status == "ok"
         assert by_id["bad"].kind == "other" and by_id["bad"].status == "failed"
     assert [r.skipped for r in again.rows] == [True, False]
+
+
+PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper.csv"
+
+
+def _hash_as_before(resolved: dict) -> str:
+    """A row's hash as ``hash_resolved`` defines it, with the recursive walk it used before its
+    walk became a loop: the reference the planned rows' hashes must equal (resume finds a
+    finished row by it)."""
+    found = []
+
+    def walk(obj):
+        if isinstance(obj, dict):
+            for v in obj.values():
+                walk(v)
+        elif isinstance(obj, list):
+            for v in obj:
+                walk(v)
+        elif isinstance(obj, str) and obj.lower().endswith(".fmu") and Path(obj).is_file():
+            found.append(obj)
+    walk(resolved)
+    text = canonical_json({"scenario": resolved,
+                           "fmus": {p: _file_hash(p) for p in sorted(set(found))},
+                           "python": {t: _file_hash(p)
+                                      for t, p in python_sources(resolved).items()}})
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def test_the_paper_batch_plans_each_row_as_a_lone_resolution_would(tmp_path):
+    # The planned rows share their reads (one parse per scenario file, one build per plant,
+    # one modelDescription per FMU): each row's resolved scenario and hash must be the ones a
+    # fresh load_scenario of that row alone gives, hashed as before.
+    rows = read_batch_csv(PAPER).rows
+    planned = list(plan_rows(rows, PAPER, tmp_path, False, ()))
+    assert len(planned) == len(rows) == 86
+    assert len({str(r.scenario) for r in rows}) < len(rows)   # rows share scenario files
+    for row, (outcome, job) in zip(rows, planned):
+        assert outcome is None, outcome
+        alone = load_scenario(PAPER.parent / row.scenario, overrides=dict(row.overrides),
+                              override_base=PAPER.parent).resolved
+        assert job.payload["resolved"] == alone, row.run_id
+        assert job.payload["row_hash"] == hash_resolved(alone) == _hash_as_before(alone), \
+            row.run_id
+
+
+def test_resolutions_share_a_plants_build_only_inside_shared_reads(monkeypatch):
+    builds = []
+    real = cosim.fmu_build.build_fmu
+
+    def counting(name, *args, **kwargs):
+        builds.append(name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(cosim.fmu_build, "build_fmu", counting)
+    scenario = PAPER.parent / "maglev_stiffness.toml"
+    with shared_reads():
+        shared = [load_scenario(scenario, {"controller.kp": kp}).resolved
+                  for kp in (4000, 4600, 5800)]
+    assert builds == ["hybrid_maglev"]
+    # Outside the block every resolution builds for itself (and sees an edited source).
+    alone = [load_scenario(scenario, {"controller.kp": kp}).resolved for kp in (4000, 4600)]
+    assert builds == ["hybrid_maglev"] * 3
+    assert shared[:2] == alone
+
+
+def test_a_planned_row_of_a_broken_file_names_it_as_the_loader_does(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[experiment\n')
+    with pytest.raises(ConfigurationError) as direct:
+        load_scenario(bad)
+    csv_path = write_csv(tmp_path / "b.csv", ["run_id", "scenario"], [["r", "bad.toml"]])
+    [(outcome, job)] = plan_rows(read_batch_csv(csv_path).rows, csv_path, tmp_path / "out",
+                                 False, ())
+    assert job is None and outcome.status == "failed"
+    assert outcome.error == f"row 'r' (line 2), column 'scenario': {direct.value}"

@@ -11,6 +11,17 @@ from cosim.results import hash_resolved
 from cosim.summary_columns import experiment_kind
 
 
+def plan_rows(rows, csv_path: Path, out: Path, rerun: bool, allow_modules=()):
+    """``_plan`` for each row, in order (a generator of its pairs). The rows share what their
+    resolutions read alike (:func:`cosim.scenario.resolve.shared_reads`: each plant's FMU,
+    each modelDescription; each scenario file is parsed once): the paper batch's 86 rows
+    name 14 scenario files and two plants."""
+    from cosim.scenario.resolve import shared_reads
+    with shared_reads():
+        for row in rows:
+            yield _plan(row, csv_path, out, rerun, allow_modules)
+
+
 def _plan(row: BatchRow, csv_path: Path, out: Path, rerun: bool, allow_modules=()):
     """``(outcome, None)`` for a row that fails before running or is already done, else
     ``(None, job)``. A row that names Python modules outside ``cosim`` is not resolved here
@@ -112,8 +123,13 @@ def _resolve(row: BatchRow, scenario_path: Path, base: Path) -> dict:
     if not scenario_path.is_file():
         raise ConfigurationError(f"{row.label}, column 'scenario': scenario file "
                                  f"{str(scenario_path)!r} not found")
-    from cosim.scenario import load_scenario
+    from cosim.scenario.resolve import load_data, load_scenario
+    raw = _raw_scenario(scenario_path) if scenario_path.suffix not in (".ssp", ".ssd") else {}
     try:
+        if raw:   # parsed already (load_data copies it before applying the overrides)
+            return load_data(raw, path=scenario_path, overrides=dict(row.overrides),
+                             override_base=base).resolved
+        # An SSP package, or a file that does not parse: the loader says why, naming it.
         return load_scenario(scenario_path, overrides=dict(row.overrides),
                              override_base=base).resolved
     except CosimError as exc:

@@ -46,7 +46,7 @@ from cosim.batch.csv import read_batch_csv
 from cosim.batch.dask import _run_dask
 from cosim.batch.local import _run_local, call_in_pool
 from cosim.batch.preload import start_fork_server
-from cosim.batch.plan import _plan
+from cosim.batch.plan import plan_rows
 from cosim.batch.state import BatchResult, COMPLETE, RowOutcome, _BatchState, _unwritten_summary
 from cosim.batch.worker import PARTIAL_PREFIX, TEMP_MARK
 from cosim.errors import ConfigurationError, Interrupted
@@ -109,8 +109,7 @@ def run_batch(csv_path, out_dir=None, workers=None, scheduler=None, timeout=None
                                              versions=versions(), workers=workers,
                                              scheduler=scheduler, timeout=timeout, rerun=rerun))
         jobs = []
-        for row in table.rows:
-            outcome, job = _plan(row, csv_path, out, rerun, tuple(allow_modules))
+        for outcome, job in plan_rows(table.rows, csv_path, out, rerun, tuple(allow_modules)):
             if outcome is not None:
                 state.record(outcome)
             else:

@@ -2,6 +2,7 @@
 that can be done before the run done here, each error naming the file, slave and variable."""
 from __future__ import annotations
 
+import contextlib
 import copy
 import re
 from pathlib import Path
@@ -22,6 +23,32 @@ from cosim.toml_compat import tomllib
 from cosim.units import UnitError
 
 # --- loading ----------------------------------------------------------------------------------
+
+#: What resolutions inside :func:`shared_reads` share (None outside it).
+_SHARED: dict | None = None
+
+
+@contextlib.contextmanager
+def shared_reads():
+    """Resolutions inside the block share what does not depend on the scenario or its
+    overrides: each built-in plant's FMU (its sources are hashed once, not once a scenario:
+    about 1 ms a row) and each FMU file's modelDescription (kept per file version).
+
+    For many resolutions in a moment, as a batch plans its rows (the paper batch: 86 rows,
+    71 of one scenario file); outside the block every resolution builds and reads for itself,
+    so an edited plant source is seen by the next ``cosim run``. Re-entering is allowed (the
+    outer block's reads stay shared).
+    """
+    global _SHARED
+    if _SHARED is not None:
+        yield
+        return
+    _SHARED = {"plants": {}, "descriptions": {}}
+    try:
+        yield
+    finally:
+        _SHARED = None
+
 
 def load_scenario(path: str | Path, overrides: dict | None = None,
                   override_base: str | Path | None = None) -> Scenario:
@@ -102,7 +129,10 @@ class _Resolver(SlaveResolution, LinkResolution, Overrides):
         self.base = base
         self.override_base = override_base
         self.variables: dict[str, list[Variable]] = {}
-        self.model_descriptions: dict[str, object] = {}   # FMU path -> its modelDescription
+        shared = _SHARED or {"plants": {}, "descriptions": {}}
+        # FMU (path, size, mtime) -> its modelDescription; plant name -> its built FMU
+        self.model_descriptions: dict[tuple, object] = shared["descriptions"]
+        self.plants: dict[str, Path] = shared["plants"]
         # Slaves swapped by an override (another FMU in the plant's place): what the scenario
         # records or measures of the old slave and the new one lacks is dropped, not an error,
         # and listed in the resolved scenario's "dropped".

@@ -169,14 +169,20 @@ class SlaveResolution:
         return value
 
     def model_description(self, fmu_path: Path):
-        """The FMU's modelDescription.xml, read once per resolution (None if it cannot be
-        read: opening the FMU then reports why, naming the slave)."""
-        key = str(Path(fmu_path).resolve())
+        """The FMU's modelDescription.xml, read once per resolution (or per file version
+        inside :func:`cosim.scenario.resolve.shared_reads`); None if it cannot be read:
+        opening the FMU then reports why, naming the slave."""
+        path = str(Path(fmu_path).resolve())
+        try:
+            st = Path(path).stat()
+            key = (path, st.st_size, st.st_mtime_ns)
+        except OSError:
+            key = (path, None, None)
         if key not in self.model_descriptions:
             from cosim.fmu_archive import check_archive, read_model_description
             try:
-                check_archive(Path(key))
-                self.model_descriptions[key] = read_model_description(key)
+                check_archive(Path(path))
+                self.model_descriptions[key] = read_model_description(path)
             except Exception:  # noqa: BLE001 - reported by FmuSlave with the slave's name
                 self.model_descriptions[key] = None
         return self.model_descriptions[key]
@@ -217,11 +223,13 @@ class SlaveResolution:
         if not isinstance(value, str) or not value.strip():
             self.fail(f"slave {sname!r}: 'fmu' must be a built-in plant name or a .fmu path")
         if _is_builtin_name(value):
-            from cosim.fmu_build import build_fmu
-            try:
-                return Path(build_fmu(value)).resolve(), value
-            except (CosimError, OSError) as exc:
-                self.fail(f"slave {sname!r}: cannot build plant {value!r}: {exc}")
+            if value not in self.plants:
+                from cosim.fmu_build import build_fmu
+                try:
+                    self.plants[value] = Path(build_fmu(value)).resolve()
+                except (CosimError, OSError) as exc:
+                    self.fail(f"slave {sname!r}: cannot build plant {value!r}: {exc}")
+            return self.plants[value], value
         p = Path(value)
         p = p if p.is_absolute() else (self.base / p)
         try:
