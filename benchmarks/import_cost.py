@@ -19,13 +19,16 @@ built compiled loop are per checkout), and for each path the medians, the median
 of the per-pair ratios (this / other) and the heavy modules each checkout loaded on it:
 
 - ``batch parent``: ``cosim.batch.run`` imported, ``scenarios/paper.csv`` read and every row
-  planned (resolved, hashed) into an empty folder, as ``cosim batch`` does before its rows start;
+  planned (resolved, hashed) into an empty folder, as ``cosim batch`` does before its rows start
+  (:func:`cosim.batch.plan.plan_rows`; row by row in a checkout from before it);
 - ``cosim run parent``: ``cosim run scenarios/amb_liftoff_pid.toml`` up to where it starts its
   child (the scenario resolved, the output folder checked);
 - ``fork server``: what the local pool's fork server preloads for every row (without the
-  report pages, :mod:`cosim.report.warm`): ``cosim.batch.worker``, ``cosim.batch.warm_loop``
-  (the row's modules and the compiled loop), ``cosim.batch.preload``; a ``cosim run``
-  child loads the same before its job;
+  report pages, :mod:`cosim.report.warm`), as the server does it
+  (:func:`cosim.batch.preload.preload` of :func:`~cosim.batch.preload.server_modules`): the
+  simulator, the row's modules and the compiled loop (``cosim.batch.warm_loop``; a
+  ``cosim run`` child loads the same before its job), the workbench's slave and metric
+  modules, the CLI;
 - ``installer``: ``cosim.batch.worker`` alone, as the batch process, a ``cosim run`` parent and a
   Dask worker import it to install a row's files.
 
@@ -53,11 +56,15 @@ _PLAN = """
 import tempfile
 from pathlib import Path
 from cosim.batch import run  # noqa: F401  (what `cosim batch` imports before planning)
+from cosim.batch import plan
 from cosim.batch.csv import read_batch_csv
-from cosim.batch.plan import _plan
 csv = Path.cwd() / "scenarios" / "paper.csv"  # the checkout's own batch
 out = Path(tempfile.mkdtemp())
-planned = [_plan(row, csv, out, False, ())[1] for row in read_batch_csv(csv).rows]
+rows = read_batch_csv(csv).rows
+if hasattr(plan, "plan_rows"):   # as cosim batch plans them (rows sharing their reads)
+    planned = [job for _, job in plan.plan_rows(rows, csv, out, False, ())]
+else:   # a checkout from before plan_rows: row by row
+    planned = [plan._plan(row, csv, out, False, ())[1] for row in rows]
 assert all(job is not None for job in planned), "a row of the paper batch failed to plan"
 """
 
@@ -85,8 +92,9 @@ except Started:
 PATHS = {
     "batch parent": _PLAN,
     "cosim run parent": _RUN_PARENT,
-    "fork server": "import cosim.rows_ignore_ctrl_c, cosim.batch.worker, cosim.batch.warm_loop, "
-                   "cosim.batch.preload",
+    "fork server": "import cosim.rows_ignore_ctrl_c\n"
+                   "from cosim.batch.preload import preload, server_modules\n"
+                   "preload({'modules': server_modules(False)})",
     "installer": "import cosim.batch.worker",
 }
 

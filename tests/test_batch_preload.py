@@ -69,6 +69,46 @@ def test_a_failing_entry_is_left_to_its_row():
     assert done.stdout.strip() == "True"
 
 
+def test_the_server_imports_without_collections_and_leaves_the_collector_on_and_frozen():
+    """The preload runs with the cyclic collector off (the collections its allocations would
+    trigger walk everything imported so far again); afterwards the collector is on for the
+    rows, with what was imported frozen so that their first collection does not walk it."""
+    code = """
+        import gc, json
+        collections = []
+        gc.callbacks.append(lambda phase, info: phase == "start" and collections.append(1))
+        from cosim.batch.preload import collector_off, preload
+        before = len(collections)
+        preload({"modules": ["cosim.batch.worker", "cosim.batch.warm_row"]})
+        during = len(collections) - before
+        after = [gc.isenabled(), gc.get_freeze_count() > 50_000]
+        with collector_off():
+            with collector_off():
+                pass
+            inner = gc.isenabled()
+        print(json.dumps([during, after, inner, gc.isenabled()]))
+    """
+    done = fresh_python(code, ROOT)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout.strip().splitlines()[-1]) == [0, [True, True], False, True]
+
+
+def test_the_row_modules_ask_git_for_the_revision_meanwhile_and_wait_for_it():
+    """cosim.batch.warm_row asks git in a thread while it imports: when its import returns,
+    the thread is done and the rows' cached revision is the one git gives now."""
+    code = """
+        import json, threading
+        import cosim.batch.warm_row
+        from cosim.provenance import source_revision
+        alive = [t.name for t in threading.enumerate() if t is not threading.main_thread()]
+        cached = source_revision.cache_info().currsize
+        print(json.dumps([alive, cached, source_revision() == source_revision.__wrapped__()]))
+    """
+    done = fresh_python(code, ROOT)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout.strip().splitlines()[-1]) == [[], 1, True]
+
+
 def test_a_server_without_the_report_machinery_is_replaced_when_a_report_is_wanted():
     done = fresh_python("""
         import os
@@ -107,14 +147,14 @@ PROBE = """
 """
 
 #: Records the fork server's pid when the first row is planned, and checks it is alive.
-AT_FIRST_PLAN = """import cosim.batch.run as run
-    real_plan = run._plan
+AT_FIRST_PLAN = """import cosim.batch.plan as plan, cosim.batch.run as run
+    real_plan = plan._plan
     def planned(*args, **kwargs):
         if "at_first_plan" not in seen:
             seen["at_first_plan"] = pid = fs._forkserver._forkserver_pid
             os.kill(pid, 0)  # ProcessLookupError if it is not running
         return real_plan(*args, **kwargs)
-    run._plan = planned
+    plan._plan = planned
     """
 
 

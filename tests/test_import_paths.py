@@ -42,10 +42,10 @@ def test_the_batch_process_plans_the_paper_batch_without_the_simulator(tmp_path)
 from pathlib import Path
 from cosim.batch import run  # noqa: F401  (what `cosim batch` imports before planning)
 from cosim.batch.csv import read_batch_csv
-from cosim.batch.plan import _plan
+from cosim.batch.plan import plan_rows
 csv = Path("scenarios/paper.csv").absolute()
 rows = read_batch_csv(csv).rows
-planned = [_plan(row, csv, Path({str(tmp_path)!r}), False, ())[1] for row in rows]
+planned = [job for _, job in plan_rows(rows, csv, Path({str(tmp_path)!r}), False, ())]
 assert len(rows) >= 60 and all(job is not None and job.payload["row_hash"] for job in planned)
 """
     # Planning did resolve the rows (the typed scenario, the controllers' classes) ...

@@ -23,6 +23,7 @@ it every row.
 from __future__ import annotations
 
 import contextlib
+import gc
 import importlib
 import json
 import os
@@ -114,12 +115,35 @@ def start_fork_server(report: bool) -> int:
 
 def preload(spec: dict) -> None:
     """Return to the batch's folder ``spec["cwd"]``, where the rows start, and import
-    ``spec["modules"]`` in order, each on its own; failures are left to the rows."""
+    ``spec["modules"]`` in order, each on its own; failures are left to the rows.
+
+    The garbage collector is off meanwhile (:func:`collector_off`): the first row starts
+    when the server's imports are done."""
     if spec.get("cwd"):
         os.chdir(spec["cwd"])
-    for name in spec.get("modules", ()):
-        with contextlib.suppress(Exception, SystemExit):
-            importlib.import_module(name)
+    with collector_off():
+        for name in spec.get("modules", ()):
+            with contextlib.suppress(Exception, SystemExit):
+                importlib.import_module(name)
+
+
+@contextlib.contextmanager
+def collector_off():
+    """Imports without the cyclic garbage collector: importing pandas, pydantic and the
+    simulator makes objects (some 150,000) that live as long as the process, and the collections
+    their allocations trigger walk them again and again (about a tenth of the fork server's
+    preload, paired in fresh interpreters). At the end what was imported is frozen
+    (``gc.freeze``: out of every later collection's reach, as each row freezes its own
+    imports) and the collector is on again; nested uses leave it to the outermost."""
+    if not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        gc.enable()
 
 
 with contextlib.suppress(ValueError, AttributeError):

@@ -10,9 +10,16 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import threading
 
 from cosim.provenance import source_revision
 from cosim.results import versions
+
+# The source revision (two git calls, cached for the process: the rows run the code loaded
+# here) is asked in a thread while the modules below import: 10-20 ms of waiting on git that
+# would otherwise come before the first row.
+_revision = threading.Thread(target=source_revision, name="cosim-source-revision")
+_revision.start()
 
 #: The simulator's modules; the second line is what a run imports on first use (the
 #: crash spooler, the modelDescription's XML parser and validation, the side channels, pandas'
@@ -28,9 +35,9 @@ for _name in WARM_MODULES:
     with contextlib.suppress(ImportError):
         importlib.import_module(_name)
 # Looked up once here, not in every row process forked from the fork server: the package
-# versions, and the source revision (two git calls; the rows run the code loaded here).
+# versions (of the packages imported above), and the source revision.
 versions()
-source_revision()
+_revision.join()
 
 
 def _warm_pandas() -> None:
