@@ -80,7 +80,9 @@ def _ssp_export(a):
 
 
 def _batch(a):
-    from cosim.batch import run_batch
+    from cosim.batch.preload import collector_off
+    with collector_off(freeze=False):   # the batch's imports (see there)
+        from cosim.batch import run_batch
     summary = run_batch(a.csv, out_dir=a.out, workers=a.workers, scheduler=a.scheduler,
                         timeout=a.timeout, rerun=a.rerun, report=not a.no_report,
                         allow_modules=a.allow_module)

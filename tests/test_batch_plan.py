@@ -4,12 +4,17 @@ outcome carries its experiment kind, so summary.csv needs no second read of run.
 """
 from __future__ import annotations
 
+import gc
 import hashlib
 import json
+import subprocess
+import sys
+import textwrap
 from pathlib import Path
 
 import pytest
 
+import cosim.batch.plan
 import cosim.fmu_build
 import cosim.scenario
 import cosim.scenario.resolve
@@ -170,3 +175,57 @@ def test_a_planned_row_of_a_broken_file_names_it_as_the_loader_does(tmp_path):
                                  False, ())
     assert job is None and outcome.status == "failed"
     assert outcome.error == f"row 'r' (line 2), column 'scenario': {direct.value}"
+
+
+def test_the_planning_and_the_batch_commands_imports_run_without_collections(tmp_path,
+                                                                              monkeypatch):
+    # Planning: no collection while a row is planned, the collector on afterwards.
+    rows = read_batch_csv(PAPER).rows[:12]
+    collections, planning = [], []
+    real = cosim.batch.plan._plan
+
+    def timed(*args, **kwargs):
+        planning.append(True)
+        try:
+            return real(*args, **kwargs)
+        finally:
+            planning.pop()
+
+    def count(phase, info):
+        if phase == "start" and planning:
+            collections.append(info["generation"])
+
+    monkeypatch.setattr(cosim.batch.plan, "_plan", timed)
+    gc.callbacks.append(count)
+    try:
+        planned = list(plan_rows(rows, PAPER, tmp_path, False, ()))
+    finally:
+        gc.callbacks.remove(count)
+    assert all(job is not None for _, job in planned)
+    assert collections == [] and gc.isenabled()
+    # The `cosim batch` command's imports (a fresh interpreter: nothing imported yet).
+    code = textwrap.dedent("""
+        import argparse, gc, json, sys
+        import cosim.cli
+        during = []
+
+        def seen(phase, info):
+            run = sys.modules.get("cosim.batch.run")
+            if phase == "start" and run is not None and not hasattr(run, "run_batch"):
+                during.append(info["generation"])
+
+        gc.callbacks.append(seen)
+        args = argparse.Namespace(csv="missing.csv", out=None, workers=None, timeout=None,
+                                  scheduler="tcp://127.0.0.1:1", rerun=False, no_report=True,
+                                  allow_module=[])
+        try:
+            cosim.cli._batch(args)
+        except Exception as exc:
+            print(type(exc).__name__)
+        print(json.dumps([during, gc.isenabled()]))
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=300)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.strip().splitlines()
+    assert lines[0] == "ConfigurationError" and json.loads(lines[-1]) == [[], True]

@@ -15,9 +15,11 @@ def plan_rows(rows, csv_path: Path, out: Path, rerun: bool, allow_modules=()):
     """``_plan`` for each row, in order (a generator of its pairs). The rows share what their
     resolutions read alike (:func:`cosim.scenario.resolve.shared_reads`: each plant's FMU,
     each modelDescription; each scenario file is parsed once): the paper batch's 86 rows
-    name 14 scenario files and two plants."""
+    name 13 scenario files and two plants. The collector is off meanwhile
+    (:func:`cosim.batch.preload.collector_off`; the planning imports the resolver)."""
+    from cosim.batch.preload import collector_off
     from cosim.scenario.resolve import shared_reads
-    with shared_reads():
+    with shared_reads(), collector_off(freeze=False):
         for row in rows:
             yield _plan(row, csv_path, out, rerun, allow_modules)
 

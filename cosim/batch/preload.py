@@ -128,13 +128,15 @@ def preload(spec: dict) -> None:
 
 
 @contextlib.contextmanager
-def collector_off():
-    """Imports without the cyclic garbage collector: importing pandas, pydantic and the
-    simulator makes objects (some 150,000) that live as long as the process, and the collections
-    their allocations trigger walk them again and again (about a tenth of the fork server's
-    preload, paired in fresh interpreters). At the end what was imported is frozen
-    (``gc.freeze``: out of every later collection's reach, as each row freezes its own
-    imports) and the collector is on again; nested uses leave it to the outermost."""
+def collector_off(freeze: bool = True):
+    """Imports (and a batch's planning) without the cyclic garbage collector: importing
+    pandas, pydantic and the simulator makes objects (some 150,000) that live as long as the
+    process, and the collections their allocations trigger walk them again and again (paired
+    in fresh interpreters: about a tenth of the fork server's preload, 7% of the batch
+    process's imports and planning). At the end the collector is on again, and with
+    ``freeze`` what was made is frozen (``gc.freeze``: out of every later collection's
+    reach, as each row freezes its own imports; for the fork server, whose every object lives
+    as long as it does). Nested uses leave it to the outermost."""
     if not gc.isenabled():
         yield
         return
@@ -142,7 +144,8 @@ def collector_off():
     try:
         yield
     finally:
-        gc.freeze()
+        if freeze:
+            gc.freeze()
         gc.enable()
 
 
