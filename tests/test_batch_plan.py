@@ -16,6 +16,7 @@ import pytest
 
 import cosim.batch.plan
 import cosim.fmu_build
+import cosim.results
 import cosim.scenario
 import cosim.scenario.resolve
 from cosim.batch import run_batch
@@ -229,3 +230,14 @@ def test_the_planning_and_the_batch_commands_imports_run_without_collections(tmp
     assert done.returncode == 0, done.stderr
     lines = done.stdout.strip().splitlines()
     assert lines[0] == "ConfigurationError" and json.loads(lines[-1]) == [[], True]
+
+
+def test_batch_json_names_the_package_versions_looked_up_after_the_planning(tmp_path):
+    path = _with_event_and_facts(tmp_path, event=False)
+    csv_path = write_csv(tmp_path / "b.csv", ["run_id", "scenario"], [["a", str(path)]])
+    assert run_batch(csv_path, out_dir=tmp_path / "out", workers=1, report=False,
+                     allow_modules=("tests.fixtures",)).all_ok
+    recorded = json.loads((tmp_path / "out" / "batch.json").read_text())["versions"]
+    assert set(recorded) == {"python", "platform", "cosim", "fmpy", "numpy", "scipy", "pandas",
+                             "pyarrow"}
+    assert recorded == cosim.results.versions() and recorded["pandas"] and recorded["fmpy"]

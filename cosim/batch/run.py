@@ -106,7 +106,7 @@ def run_batch(csv_path, out_dir=None, workers=None, scheduler=None, timeout=None
     with _exclusive(out):
         _remove_leftovers(out)
         state = _BatchState(table, out, dict(csv=str(csv_path.resolve()), started=now(),
-                                             versions=versions(), workers=workers,
+                                             versions=None, workers=workers,
                                              scheduler=scheduler, timeout=timeout, rerun=rerun))
         jobs = []
         for outcome, job in plan_rows(table.rows, csv_path, out, rerun, tuple(allow_modules)):
@@ -114,6 +114,9 @@ def run_batch(csv_path, out_dir=None, workers=None, scheduler=None, timeout=None
                 state.record(outcome)
             else:
                 jobs.append(job)
+        # Looked up once the planning has imported fmpy and scipy, which then say their own
+        # versions: fewer lookups in the installed metadata (about 6 ms each) before the rows.
+        state.meta["versions"] = versions()
         # Rows draw their own report page as they finish (in parallel), unless a timeout could
         # then kill a row that has finished its run.
         for job in jobs:
