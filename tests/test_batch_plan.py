@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 import textwrap
+import threading
 from pathlib import Path
 
 import pytest
@@ -164,6 +165,15 @@ def test_resolutions_share_a_plants_build_only_inside_shared_reads(monkeypatch):
     alone = [load_scenario(scenario, {"controller.kp": kp}).resolved for kp in (4000, 4600)]
     assert builds == ["hybrid_maglev"] * 3
     assert shared[:2] == alone
+    # The block is the planning thread's own: a resolution in another thread meanwhile
+    # builds for itself.
+    with shared_reads():
+        load_scenario(scenario)
+        other = threading.Thread(target=load_scenario, args=(scenario,))
+        other.start()
+        other.join()
+        load_scenario(scenario)
+    assert builds == ["hybrid_maglev"] * 5
 
 
 def test_a_planned_row_of_a_broken_file_names_it_as_the_loader_does(tmp_path):

@@ -3,6 +3,7 @@ that can be done before the run done here, each error naming the file, slave and
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import copy
 import re
 from pathlib import Path
@@ -24,8 +25,10 @@ from cosim.units import UnitError
 
 # --- loading ----------------------------------------------------------------------------------
 
-#: What resolutions inside :func:`shared_reads` share (None outside it).
-_SHARED: dict | None = None
+#: What resolutions inside :func:`shared_reads` share (None outside it); per thread (and
+#: task), so that a resolution elsewhere in the process is not drawn into a batch's block.
+_SHARED: contextvars.ContextVar[dict | None] = contextvars.ContextVar("cosim_shared_reads",
+                                                                       default=None)
 
 
 @contextlib.contextmanager
@@ -39,15 +42,14 @@ def shared_reads():
     so an edited plant source is seen by the next ``cosim run``. Re-entering is allowed (the
     outer block's reads stay shared).
     """
-    global _SHARED
-    if _SHARED is not None:
+    if _SHARED.get() is not None:
         yield
         return
-    _SHARED = {"plants": {}, "descriptions": {}}
+    token = _SHARED.set({"plants": {}, "descriptions": {}})
     try:
         yield
     finally:
-        _SHARED = None
+        _SHARED.reset(token)
 
 
 def load_scenario(path: str | Path, overrides: dict | None = None,
@@ -129,7 +131,7 @@ class _Resolver(SlaveResolution, LinkResolution, Overrides):
         self.base = base
         self.override_base = override_base
         self.variables: dict[str, list[Variable]] = {}
-        shared = _SHARED or {"plants": {}, "descriptions": {}}
+        shared = _SHARED.get() or {"plants": {}, "descriptions": {}}
         # FMU (path, size, mtime) -> its modelDescription; plant name -> its built FMU
         self.model_descriptions: dict[tuple, object] = shared["descriptions"]
         self.plants: dict[str, Path] = shared["plants"]
