@@ -280,32 +280,20 @@ def is_complete(run_dir: Path | str) -> bool:
 
 
 def fmu_paths(resolved) -> list[str]:
-    """Every string in ``resolved`` that names an existing ``.fmu`` file.
-
-    A resolved liftoff holds about 1,400 values (its metrics, tables and parameters) and
-    names one FMU: the walk keeps a list of what is left to visit instead of recursing, and
-    looks at a string's last four characters before asking the file system, about a third of
-    the recursive walk's time in every run and batch row."""
+    """Every string in ``resolved`` that names an existing ``.fmu`` file."""
+    # A loop over a stack rather than a recursive walk: a resolved scenario is some 500
+    # values, and the batch hashes every row of it before its first row starts.
     found = set()
-    todo = [resolved]
-    pop, push_all = todo.pop, todo.extend
-    while todo:
-        obj = pop()
-        kind = type(obj)
-        if kind in _LEAVES:
-            continue
-        if kind is str or isinstance(obj, str):
-            if obj[-4:].lower() == ".fmu" and os.path.isfile(obj):
-                found.add(obj)
-        elif kind is dict or isinstance(obj, dict):
-            push_all(obj.values())
-        elif kind is list or isinstance(obj, list):
-            push_all(obj)
+    stack = [resolved]
+    while stack:
+        obj = stack.pop()
+        if isinstance(obj, dict):
+            stack.extend(obj.values())
+        elif isinstance(obj, list):
+            stack.extend(obj)
+        elif isinstance(obj, str) and obj.lower().endswith(".fmu") and os.path.isfile(obj):
+            found.add(obj)
     return sorted(found)
-
-
-#: Values that name no file and hold nothing: most of a resolved scenario.
-_LEAVES = frozenset((float, int, bool, type(None)))
 
 
 def python_sources(resolved) -> dict[str, str]:
