@@ -25,7 +25,7 @@ from cosim.batch.csv import parse_row
 from cosim.batch.csv import read_batch_csv
 from cosim.batch.plan import _resolve, plan_rows
 from cosim.errors import ConfigurationError
-from cosim.results import _file_hash, canonical_json, hash_resolved, python_sources
+from cosim.results import canonical_json, hash_resolved, python_sources
 from cosim.scenario import load_scenario
 from cosim.scenario.resolve import shared_reads
 from tests.test_batch import SCENARIO, write_csv
@@ -123,10 +123,13 @@ def _hash_as_before(resolved: dict) -> str:
         elif isinstance(obj, str) and obj.lower().endswith(".fmu") and Path(obj).is_file():
             found.append(obj)
     walk(resolved)
+
+    def digest(path):   # the files' plain sha256
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
     text = canonical_json({"scenario": resolved,
-                           "fmus": {p: _file_hash(p) for p in sorted(set(found))},
-                           "python": {t: _file_hash(p)
-                                      for t, p in python_sources(resolved).items()}})
+                           "fmus": {p: digest(p) for p in sorted(set(found))},
+                           "python": {t: digest(p) for t, p in python_sources(resolved).items()}})
     return hashlib.sha256(text.encode()).hexdigest()
 
 
