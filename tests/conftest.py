@@ -1,11 +1,14 @@
 """Make the repository importable in every process the tests start (row processes of
 ``cosim batch``, Dask workers, ``python -m cosim ...`` subprocesses), so that scenarios can name
 test slaves such as ``tests.fixtures.toy:Oscillator``; and the paper batch shared by the tests
-that read it."""
+that read it; the scenario hash as first written, the reference of the code that replaced
+it."""
+import hashlib
 import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -32,3 +35,44 @@ def paper_batch(tmp_path_factory):
     finally:
         os.umask(old)
     return out, done
+
+
+def _fmu_paths_as_first_written(resolved) -> list[str]:
+    """Every existing .fmu file a resolved scenario names, by the recursive walk first
+    written, every string lowered."""
+    found = []
+
+    def walk(obj):
+        if isinstance(obj, dict):
+            for v in obj.values():
+                walk(v)
+        elif isinstance(obj, list):
+            for v in obj:
+                walk(v)
+        elif isinstance(obj, str) and obj.lower().endswith(".fmu") and os.path.isfile(obj):
+            found.append(obj)
+    walk(resolved)
+    return sorted(set(found))
+
+
+def _hash_as_first_written(resolved) -> str:
+    """sha256 of the canonical JSON of the scenario, its FMUs' and its Python slave modules'
+    plain sha256 read from the files themselves (the FMUs by the recursive walk)."""
+    from cosim.results import canonical_json, python_sources
+
+    def plain(path):
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+    return hashlib.sha256(canonical_json({
+        "scenario": resolved,
+        "fmus": {p: plain(p) for p in _fmu_paths_as_first_written(resolved)},
+        "python": {t: plain(p) for t, p in python_sources(resolved).items()}})
+        .encode()).hexdigest()
+
+
+@pytest.fixture
+def first_written():
+    """The scenario hash as first written (``fmu_paths``, ``hash``): the reference the faster
+    walk and the shared digests of ``cosim.results.hash_resolved`` must equal, since a resumed
+    batch finds its finished rows by that hash."""
+    return SimpleNamespace(fmu_paths=_fmu_paths_as_first_written, hash=_hash_as_first_written)

@@ -5,7 +5,6 @@ outcome carries its experiment kind, so summary.csv needs no second read of run.
 from __future__ import annotations
 
 import gc
-import hashlib
 import json
 import subprocess
 import sys
@@ -25,7 +24,7 @@ from cosim.batch.csv import parse_row
 from cosim.batch.csv import read_batch_csv
 from cosim.batch.plan import _resolve, plan_rows
 from cosim.errors import ConfigurationError
-from cosim.results import canonical_json, hash_resolved, python_sources
+from cosim.results import hash_resolved
 from cosim.scenario import load_scenario
 from cosim.scenario.resolve import shared_reads
 from tests.test_batch import SCENARIO, write_csv
@@ -107,36 +106,10 @@ def test_each_outcome_carries_the_experiment_kind_of_its_run_json(tmp_path):
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper.csv"
 
 
-def _hash_as_before(resolved: dict) -> str:
-    """A row's hash as ``hash_resolved`` defines it, with the recursive walk it used before its
-    walk became a loop: the reference the planned rows' hashes must equal (resume finds a
-    finished row by it)."""
-    found = []
-
-    def walk(obj):
-        if isinstance(obj, dict):
-            for v in obj.values():
-                walk(v)
-        elif isinstance(obj, list):
-            for v in obj:
-                walk(v)
-        elif isinstance(obj, str) and obj.lower().endswith(".fmu") and Path(obj).is_file():
-            found.append(obj)
-    walk(resolved)
-
-    def digest(path):   # the files' plain sha256
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-    text = canonical_json({"scenario": resolved,
-                           "fmus": {p: digest(p) for p in sorted(set(found))},
-                           "python": {t: digest(p) for t, p in python_sources(resolved).items()}})
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def test_the_paper_batch_plans_each_row_as_a_lone_resolution_would(tmp_path):
+def test_the_paper_batch_plans_each_row_as_a_lone_resolution_would(tmp_path, first_written):
     # The planned rows share their reads (one parse per scenario file, one build per plant,
     # one modelDescription per FMU): each row's resolved scenario and hash must be the ones a
-    # fresh load_scenario of that row alone gives, hashed as before.
+    # fresh load_scenario of that row alone gives, hashed as the hash was first written.
     rows = read_batch_csv(PAPER).rows
     planned = list(plan_rows(rows, PAPER, tmp_path, False, ()))
     assert len(planned) == len(rows) == 86
@@ -146,7 +119,7 @@ def test_the_paper_batch_plans_each_row_as_a_lone_resolution_would(tmp_path):
         alone = load_scenario(PAPER.parent / row.scenario, overrides=dict(row.overrides),
                               override_base=PAPER.parent).resolved
         assert job.payload["resolved"] == alone, row.run_id
-        assert job.payload["row_hash"] == hash_resolved(alone) == _hash_as_before(alone), \
+        assert job.payload["row_hash"] == hash_resolved(alone) == first_written.hash(alone), \
             row.run_id
 
 

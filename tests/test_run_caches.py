@@ -383,11 +383,11 @@ def test_a_prototype_read_from_the_function_is_the_one_inspect_reads():
 def test_the_design_code_tag_is_the_source_that_runs_and_follows_an_edit(tmp_path, monkeypatch):
     """R's cache key carries the tag of the design module's source as imported; the same
     module with one more line gives another tag, so an edited design misses the cache."""
-    assert design._code_tag() == design._source_tag()
+    assert design._CODE_TAG == design._code_tag()
     edited = tmp_path / "vssvs.py"
     edited.write_bytes(Path(design.__file__).read_bytes() + b"# one more line\n")
     monkeypatch.setattr(design, "__file__", str(edited))
-    assert design._source_tag() != design._code_tag()
+    assert design._code_tag() != design._CODE_TAG
 
 
 def test_an_archive_check_is_kept_per_content_and_limits(caches, monkeypatch):

@@ -2,7 +2,6 @@
 finish give what the plain code gives. No clock is asserted."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from cosim import results
@@ -10,23 +9,6 @@ from cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 LIFTOFF = ROOT / "scenarios" / "amb_liftoff_vssvs.toml"
-
-
-def _recursive_fmu_paths(resolved) -> list[str]:
-    """The walk as first written: recursive, every string lowered."""
-    found = []
-
-    def walk(obj):
-        if isinstance(obj, dict):
-            for v in obj.values():
-                walk(v)
-        elif isinstance(obj, list):
-            for v in obj:
-                walk(v)
-        elif isinstance(obj, str) and obj.lower().endswith(".fmu") and os.path.isfile(obj):
-            found.append(obj)
-    walk(resolved)
-    return sorted(set(found))
 
 
 class _Text(str):
@@ -37,12 +19,12 @@ class _Table(dict):
     pass
 
 
-def test_the_fmu_paths_of_a_scenario_are_those_of_the_recursive_walk(tmp_path):
+def test_the_fmu_paths_of_a_scenario_are_those_of_the_recursive_walk(tmp_path, first_written):
     """The liftoff's FMU, and in a made-up scenario: names in upper case, in str and dict
     subclasses, deep in lists, one repeated, a .fmu name of no file, a folder named .fmu,
     and values in tuples (which the hash never looked into)."""
     resolved = load_scenario(LIFTOFF).resolved
-    assert results.fmu_paths(resolved) == _recursive_fmu_paths(resolved)
+    assert results.fmu_paths(resolved) == first_written.fmu_paths(resolved)
     assert len(results.fmu_paths(resolved)) == 1
     for name in ("a.fmu", "B.FMU", "c.Fmu", "in_tuple.fmu"):
         (tmp_path / name).write_bytes(b"x")
@@ -53,29 +35,19 @@ def test_the_fmu_paths_of_a_scenario_are_those_of_the_recursive_walk(tmp_path):
                "missing": str(tmp_path / "none.fmu"), "dir": str(tmp_path / "folder.fmu"),
                "tuple": (str(tmp_path / "in_tuple.fmu"),), "short": "fmu", "empty": ""}
     got = results.fmu_paths(made_up)
-    assert got == _recursive_fmu_paths(made_up)
+    assert got == first_written.fmu_paths(made_up)
     assert [Path(p).name for p in got] == ["B.FMU", "a.fmu", "c.Fmu"]
 
 
-def test_the_scenario_hash_is_the_one_of_plain_file_digests_and_follows_an_edit(tmp_path):
+def test_the_scenario_hash_is_the_one_of_plain_file_digests_and_follows_an_edit(tmp_path,
+                                                                               first_written):
     """The hash of a resolved scenario is the sha256 of its canonical JSON with each FMU's and
     each Python slave module's sha256 read from the file itself, as it was written first; an
     FMU rewritten with other bytes changes it (the digest follows the file's version)."""
-    import hashlib
     import shutil
 
     resolved = load_scenario(LIFTOFF).resolved
-
-    def plain(path):
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-    def reference(data):
-        return hashlib.sha256(results.canonical_json({
-            "scenario": data,
-            "fmus": {p: plain(p) for p in _recursive_fmu_paths(data)},
-            "python": {t: plain(p) for t, p in results.python_sources(data).items()}})
-            .encode()).hexdigest()
-
+    reference = first_written.hash
     assert results.hash_resolved(resolved) == reference(resolved)
     copy = tmp_path / "plant.fmu"
     shutil.copyfile(resolved["slaves"]["plant"]["fmu"], copy)

@@ -23,12 +23,11 @@ three commands held for the delay.
 """
 from __future__ import annotations
 
-import ctypes
 from pathlib import Path
 
 import numpy as np
 
-from cosim.master.compiled import Kernel
+from cosim.master.compiled import Kernel, function_address
 from cosim.native_build import library
 
 _LIB = library(Path(__file__).with_suffix(".c"))
@@ -36,13 +35,9 @@ _HEAD = 24
 _PID_AXES = _HEAD + 6
 _VSSVS_AXES = _HEAD + 2
 
-
-def _address(name: str) -> int:
-    return ctypes.cast(getattr(_LIB, name), ctypes.c_void_p).value
-
-
-_PID_STEP, _VSSVS_STEP, _ZERO_POWER_STEP = (_address(name) for name in (
-    "pid_step", "vssvs_step", "zero_power_step"))
+_PID_STEP, _VSSVS_STEP, _ZERO_POWER_STEP = (
+    function_address(getattr(_LIB, name)) for name in ("pid_step", "vssvs_step",
+                                                        "zero_power_step"))
 
 
 def _pack_common(slave, s: np.ndarray) -> None:

@@ -167,15 +167,11 @@ def design_cache_dir() -> Path:
 
 def _code_tag() -> str:
     """What else R depends on: this module's and the axis model's source, numpy's and
-    scipy's versions (LAPACK), Python's. Read when this module is imported: the source of
-    the code the process runs (a file edited later is not what runs), and a constant of the
-    process, so a batch's rows forked from its fork server, which imported the controllers,
-    do not read and hash the two files again in every row (about 0.15 ms of each row's
-    set-up)."""
-    return _CODE_TAG
-
-
-def _source_tag() -> str:
+    scipy's versions (LAPACK), Python's. Read once, when this module is imported
+    (:data:`_CODE_TAG`): the source of the code the process runs (a file edited later is not
+    what runs), and a constant of the process, so a batch's rows forked from its fork server,
+    which imported the controllers, do not read and hash the two files again in every row
+    (about 0.15 ms of each row's set-up)."""
     from cosim.design import linearize
     h = hashlib.sha256()
     for module in (sys.modules[__name__], linearize):
@@ -193,7 +189,7 @@ def controller_r(k_s: float, k_i: float, m: float, k1) -> tuple[np.ndarray, bool
     Solved once per exact input: kept in this process and on disk under
     :func:`design_cache_dir` (about 0.2 ms a solve and scipy's checks, 0.65 ms for the
     three axes of a run, against a small file read), keyed by the inputs' exact bits
-    (``float.hex``) and :func:`_code_tag`. A file whose recorded inputs differ from the
+    (``float.hex``) and :data:`_CODE_TAG`. A file whose recorded inputs differ from the
     asked ones is not used; R is stored in ``float.hex``, so a cached R is the solved R bit
     for bit (tested).
     """
@@ -204,7 +200,7 @@ def controller_r(k_s: float, k_i: float, m: float, k1) -> tuple[np.ndarray, bool
     hit = _R_SOLVED.get(memo)
     if hit is not None:
         return hit[0].copy(), hit[1]
-    inputs += [v.hex() for v in paper_q0_si().ravel().tolist()] + [_code_tag()]
+    inputs += [v.hex() for v in paper_q0_si().ravel().tolist()] + [_CODE_TAG]
     key = hashlib.sha256(json.dumps(inputs).encode()).hexdigest()
     path = design_cache_dir() / f"vssvs-r-{key}.json"
     try:
@@ -400,4 +396,4 @@ def design_from_args(paper: bool, plant: str | None, axis: str = "x",
                       f"k_i = {model.k_i:.4f} N/A, m = {model.m:g} kg", d.format()])
 
 
-_CODE_TAG = _source_tag()
+_CODE_TAG = _code_tag()

@@ -187,7 +187,7 @@ class CompiledLoop:
                 row[nl.ST_KIND] = nl.KIND_FMU
                 row[nl.ST_COMPONENT] = int(component.value or 0)
                 row[nl.ST_GET], row[nl.ST_SET], row[nl.ST_STEP] = (
-                    _address(get_real), _address(set_real), _address(do_step))
+                    function_address(get_real), function_address(set_real), function_address(do_step))
                 in_vr += [int(r) for r in stage.in_refs]
                 in_idx += [0] * len(stage.in_refs)
                 out_vr += [int(r) for r in stage.refs]
@@ -388,6 +388,7 @@ def _row_mark(recorder) -> np.ndarray:
     return mark if mark is not None else np.zeros(1, dtype=np.int64)
 
 
-def _address(function) -> int:
+def function_address(function) -> int:
+    """The C address of a ctypes function (an FMU's, a kernel's in a loaded library)."""
     import ctypes
     return ctypes.cast(function, ctypes.c_void_p).value
