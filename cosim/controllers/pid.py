@@ -145,6 +145,7 @@ class DecentralizedPID(PythonSlave):
         self.i_max = p.i_max
         self.tracking_time = p.tracking_time
         self.ts = p.sample_period
+        self._ideal_sensor = self.sensor.noise_std == 0.0 and self.sensor.lsb == 0.0
 
     def compiled_kernel(self, h: float):
         """This step compiled (:func:`cosim.controllers.kernels.pid_kernel`) for the compiled
@@ -156,10 +157,33 @@ class DecentralizedPID(PythonSlave):
         return pid_kernel(self, h)
 
     def step(self, t: float, h: float) -> None:
-        if not self.clock.due(t, h):
+        # The blocks' per-sample calls are inlined (they cost as much as the law): the clock's
+        # test and advance (SampleClock.due), the ideal sensor's pass-through, the filter's
+        # update (FilteredDerivative.update) and the delay (OutputDelay.apply), with the same
+        # floating-point operations in the same order (tests/test_controller_step.py holds
+        # this step equal to the blocks' calls bit for bit).
+        clock = self.clock
+        if not (t + clock._tol >= clock._next) or h > clock._longest:
+            clock.due(t, h)  # raises for a step longer than Ts; else no sample falls here
             return
-        q = self.sensor.measure(self.inp.tolist())
-        d = self.deriv.update(q)
+        k = clock.next_k = math.floor((t + clock._tol - clock.t0) / clock.period) + 1
+        clock._next = clock.t0 + k * clock.period
+        clock.count += 1
+        q = self.inp_items.tolist()
+        if not self._ideal_sensor:
+            q = self.sensor.measure(q)
+        deriv = self.deriv
+        if deriv.started:
+            a, b = deriv.a, deriv.b
+            d0, d1, d2 = deriv.value
+            q0, q1, q2 = q
+            p0, p1, p2 = deriv.prev
+            d = deriv.value = [a * d0 + b * (q0 - p0), a * d1 + b * (q1 - p1),
+                               a * d2 + b * (q2 - p2)]
+        else:
+            deriv.started = True
+            d = deriv.value
+        deriv.prev = q  # a list of its own (tolist or the sensor's)
         i_max, tt, ts = self.i_max, self.tracking_time, self.ts
         integral, u = self.integral, self.u
         for n, (kp, ki, kd, setpoint) in enumerate(self.axes):
@@ -173,4 +197,10 @@ class DecentralizedPID(PythonSlave):
                 # Clamping: frozen while clipped and the integral would push further in.
                 integral[n] += ts * drive
             u[n] = un
-        self.out[:] = self.delay.apply(u)
+        out = self.out_items
+        if self.delay.samples:
+            delay = self.delay
+            out[0], out[1], out[2] = delay.held
+            delay.held = u[:]
+        else:
+            out[0], out[1], out[2] = u

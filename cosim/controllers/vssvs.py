@@ -33,6 +33,7 @@ of R, not its scale.
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -199,20 +200,29 @@ class VSSVS(PythonSlave):
         return vssvs_kernel(self, h)
 
     def step(self, t: float, h: float) -> None:
-        if not self.clock.due(t, h):
-            return
+        # As DecentralizedPID.step: the sample clock's test and advance inlined (the same
+        # operations as SampleClock.due), the filter and the delay inside the law.
         law = self._law
         if law is _Unbuilt:
-            law = self._law = _specialised_law(self.axes, self.i_max, self.ts, self.deriv)
-        if law is not None:
-            q = self.inp.tolist()
-            if not self._ideal_sensor:
-                q = self.sensor.measure(q)
-            out = memoryview(self.out)  # item writes to a memoryview cost half numpy's
-            i = law(q, self.deriv, self.integral, out)
-            if self.delay.samples:
-                i = self.delay.apply(list(i))
-            out[0], out[1], out[2] = i
+            law = self._law = _specialised_law(self.axes, self.i_max, self.ts, self.deriv,
+                                               self.delay)
+        if law is None:
+            return self._loop_step(t, h)
+        clock = self.clock
+        if not (t + clock._tol >= clock._next) or h > clock._longest:
+            clock.due(t, h)  # raises for a step longer than Ts; else no sample falls here
+            return
+        k = clock.next_k = math.floor((t + clock._tol - clock.t0) / clock.period) + 1
+        clock._next = clock.t0 + k * clock.period
+        clock.count += 1
+        q = self.inp_items.tolist()
+        if not self._ideal_sensor:
+            q = self.sensor.measure(q)
+        law(q, self.deriv, self.integral, self.delay, self.out_items)
+
+    def _loop_step(self, t: float, h: float) -> None:
+        """The step with the law as a loop over the axes (where a constant is not finite)."""
+        if not self.clock.due(t, h):
             return
         q = self.sensor.measure(self.inp.tolist())
         d = self.deriv.update(q)
@@ -248,37 +258,53 @@ class VSSVS(PythonSlave):
 
 
 #: One axis of :meth:`VSSVS.step`'s law with the axis' constants as literals (see
-#: :func:`_specialised_law`): the same floating-point operations in the same order.
+#: :func:`_specialised_law`): the same floating-point operations in the same order, less two
+#: that give their operand back bit for bit: ``q - 0.0`` for a setpoint of +0.0 (``{error}``)
+#: and ``1.0 * k2e`` where p = 1.
 _AXIS_CODE = """
-    e = q{n} - {sp!r}
+    e = {error}
     dn = d{n}
     v = {r11!r} * e * e + {r12x2!r} * e * dn + {r22!r} * dn * dn
-    u_s = {u0!r} - sqrt(v * {k1rk1!r}) if v > 0.0 else {u0!r}
-    if u_s < 0.0:
-        u_s = 0.0
+    us{n} = {u0!r} - sqrt(v * {k1rk1!r}) if v > 0.0 else {u0!r}
+    if us{n} < 0.0:
+        us{n} = 0.0
     k2e = {k2p!r} * e + {k2d!r} * dn
     mag = k2e if k2e >= 0.0 else -k2e
-    p = 1.0 if mag <= u_s else u_s / mag
-    u = ({k1p!r} * e + {k1d!r} * dn) + p * k2e
+    if mag <= us{n}:
+        sel{n} = 1.0
+        u = ({k1p!r} * e + {k1d!r} * dn) + k2e
+    else:
+        sel{n} = us{n} / mag
+        u = ({k1p!r} * e + {k1d!r} * dn) + sel{n} * k2e
     u = {u0!r} if u > {u0!r} else ({neg_u0!r} if u < {neg_u0!r} else u)
     total = {i_ff!r} + integral[{n}] + u
     i{n} = {i_max!r} if total > {i_max!r} else ({neg_i_max!r} if total < {neg_i_max!r} else total)
-    out[{p_slot}] = p
-    out[{us_slot}] = u_s
 """
 _DERIVATIVE_CODE = """
     q0, q1, q2 = q
     if deriv.started:
         d0, d1, d2 = deriv.value
-        p0, p1, p2 = deriv.prev
-        d0, d1, d2 = ({a!r} * d0 + {b!r} * (q0 - p0), {a!r} * d1 + {b!r} * (q1 - p1),
-                      {a!r} * d2 + {b!r} * (q2 - p2))
+        r0, r1, r2 = deriv.prev
+        d0, d1, d2 = ({a!r} * d0 + {b!r} * (q0 - r0), {a!r} * d1 + {b!r} * (q1 - r1),
+                      {a!r} * d2 + {b!r} * (q2 - r2))
         deriv.value = [d0, d1, d2]
     else:
         deriv.started = True
         d0, d1, d2 = deriv.value
-    deriv.prev = [q0, q1, q2]
+    deriv.prev = q
 """
+#: The nine outputs in one write (one ``pack_into`` costs half of nine item writes): the
+#: currents now, or (the computation delay) the held ones, keeping these
+#: (:meth:`~cosim.controllers.sensing.OutputDelay.apply` inlined).
+_WRITE = """
+    pack(out, 0, i0, i1, i2, sel0, sel1, sel2, us0, us1, us2)
+"""
+_DELAYED_WRITE = """
+    h0, h1, h2 = delay.held
+    delay.held = [i0, i1, i2]
+    pack(out, 0, h0, h1, h2, sel0, sel1, sel2, us0, us1, us2)
+"""
+_PACK_OUTPUTS = struct.Struct("9d").pack_into  # ``pack`` above: nine native doubles
 _INTEGRAL_CODE = """
     drive = {ki!r} * e
     if i{n} == total or drive * total <= 0.0:
@@ -286,33 +312,42 @@ _INTEGRAL_CODE = """
 """
 
 
-def _specialised_law(axes, i_max: float, ts: float, deriv):
-    """The derivative filter and the three-axis law of :meth:`VSSVS.step` compiled with this
-    controller's constants as literals: ``law(q, deriv, integral, out) -> (i_x, i_y, i_z)``
-    updates the filter ``deriv`` (a :class:`~cosim.controllers.sensing.FilteredDerivative`,
-    its ``update`` inlined) and ``integral`` and writes p and u_s into ``out`` (slots 3-8);
-    None if a constant is not finite (the loop in ``step`` then runs).
+def _specialised_law(axes, i_max: float, ts: float, deriv, delay):
+    """The derivative filter, the three-axis law and the output delay of :meth:`VSSVS.step`
+    compiled with this controller's constants as literals: ``law(q, deriv, integral, delay,
+    out)`` takes the sample ``q`` (m, a list of three floats the filter then keeps as its
+    previous sample), updates the filter ``deriv`` (a
+    :class:`~cosim.controllers.sensing.FilteredDerivative`, its ``update`` inlined) and
+    ``integral``, and writes the nine outputs (i_cmd, p, u_s of x, y, z) into ``out`` (a
+    memoryview of them), the currents through ``delay`` (an
+    :class:`~cosim.controllers.sensing.OutputDelay`, its ``apply`` inlined: the law is built
+    for its number of samples, fixed for the run). None if a constant is not finite (the
+    loop, :meth:`VSSVS._loop_step`, then runs).
 
     Why: in the loop, unpacking twelve constants per axis and indexing cost as much as the
     arithmetic. Each axis here is the loop's body with the constants written out (``repr`` of
     a float reads back as the same float), so the results are the loop's bit for bit (tested
-    against the loop and against the paper's law, ``tests/test_vssvs_fast.py``). Rebuilt
-    whenever the parameters change (:meth:`VSSVS._load`).
+    against the loop and against the paper's law, ``tests/test_vssvs_fast.py`` and
+    ``tests/test_controller_step.py``). Rebuilt whenever the parameters change
+    (:meth:`VSSVS._load`).
     """
     values = [v for a in axes for v in a] + [i_max, ts, deriv.a, deriv.b]
     if not all(math.isfinite(v) for v in values):
         return None
     body = []
     for n, (k1p, k1d, k2p, k2d, r11, r12x2, r22, k1rk1, u0, i_ff, ki, sp) in enumerate(axes):
+        # q - (-0.0) is q + 0.0, which turns q = -0.0 into +0.0: only +0.0 is left out.
+        plain = sp == 0.0 and math.copysign(1.0, sp) > 0.0
         body.append(_AXIS_CODE.format(
-            n=n, sp=sp, r11=r11, r12x2=r12x2, r22=r22, u0=u0, neg_u0=-u0, k1rk1=k1rk1,
-            k2p=k2p, k2d=k2d, k1p=k1p, k1d=k1d, i_ff=i_ff, i_max=i_max, neg_i_max=-i_max,
-            p_slot=3 + n, us_slot=6 + n))
+            n=n, error=f"q{n}" if plain else f"q{n} - {sp!r}", r11=r11, r12x2=r12x2, r22=r22,
+            u0=u0, neg_u0=-u0, k1rk1=k1rk1, k2p=k2p, k2d=k2d, k1p=k1p, k1d=k1d, i_ff=i_ff,
+            i_max=i_max, neg_i_max=-i_max))
         if ki != 0.0:
             body.append(_INTEGRAL_CODE.format(n=n, ki=ki, ts=ts))
-    source = "def law(q, deriv, integral, out):" + _DERIVATIVE_CODE.format(a=deriv.a, b=deriv.b) \
-        + "".join(body) + "    return i0, i1, i2\n"
-    namespace = {"sqrt": math.sqrt}
+    source = "def law(q, deriv, integral, delay, out):" \
+        + _DERIVATIVE_CODE.format(a=deriv.a, b=deriv.b) + "".join(body) \
+        + (_DELAYED_WRITE if delay.samples else _WRITE)
+    namespace = {"sqrt": math.sqrt, "pack": _PACK_OUTPUTS}
     exec(_compiled(source), namespace)  # noqa: S102 - our own template
     return namespace["law"]
 

@@ -14,6 +14,12 @@ A subclass declares its ports and parameters with units and implements ``step``:
 values (SI floats) by name. ``step(t, h)`` runs once per communication step of this slave: it
 samples the inputs at ``t`` and sets outputs that are held until the next step (zero-order hold).
 
+``self.inp_items`` and ``self.out_items`` are memoryviews of the same memory, for a step that
+reads and writes single Python floats (an item of a memoryview costs half a numpy item's
+access; making a memoryview costs as much as six item writes, so it is made once). All four
+views are made with the slave's ``values`` array, which the slave keeps for its life
+(``set_state`` restores into it; a deep copy or pickle makes them again on the copy's).
+
 A String port (``Port("mode", type="String", start="idle")``) carries text, beside the float
 bus: its current text is ``self.text["mode"]`` (the step reads its String inputs there and
 writes its String outputs there; the dict is the slave's for the whole run). String inputs and
@@ -103,16 +109,32 @@ class PythonSlave(Slave):
         self._variables = self.declared_variables()
         self.values = np.array([v.start for v in self._variables if v.type != "String"],
                                dtype=float)
-        n_p = len(params)
-        n_i = sum(1 for q in self.inputs if q.type != "String")
-        self.inp = self.values[n_p:n_p + n_i]
-        self.out = self.values[n_p + n_i:]
+        self._bind_views()
         text = [q for q in self.inputs + self.outputs if q.type == "String"]
         self.strings = {v.name: v.ref for v in self._variables if v.type == "String"}
         self.string_outputs = self.declared_string_outputs()
         self.text = {q.name: _text(q.start) for q in text}
         self._param_ref = {p.name: i for i, p in enumerate(params)}
         self._set_parameters(parameters)
+
+    def _bind_views(self) -> None:
+        """``inp``, ``out`` and their memoryviews ``inp_items``, ``out_items`` on ``values``."""
+        n_p = len(self.parameters)
+        n_i = sum(1 for q in self.inputs if q.type != "String")
+        self.inp = self.values[n_p:n_p + n_i]
+        self.out = self.values[n_p + n_i:]
+        self.inp_items = memoryview(self.inp)
+        self.out_items = memoryview(self.out)
+
+    def __getstate__(self):
+        # A deep copy or pickle of the whole slave: the views are made again on the copy's
+        # own values (a memoryview cannot be copied, and a copied numpy view would be
+        # detached from the copied values).
+        return {k: v for k, v in self.__dict__.items() if k not in _VIEWS}
+
+    def __setstate__(self, state) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     @property
     def variables(self) -> list[Variable]:
@@ -199,17 +221,21 @@ class PythonSlave(Slave):
                                              table))
 
     def get_state(self):
-        return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in ("inp", "out")})
+        return copy.deepcopy({k: v for k, v in self.__dict__.items() if k not in _VIEWS})
 
     def set_state(self, state) -> None:
         # Restored into the same ``values`` array and ``text`` dict: the master holds views of
-        # them for the run.
+        # them for the run, and so do ``inp``, ``out`` and their memoryviews.
         values, text = self.values, self.text
         self.__dict__.update(copy.deepcopy(state))
         values[:] = self.values
         text.clear()
         text.update(self.text)
         self.values, self.text = values, text
+
+
+#: The attributes that are views of ``values`` (made by ``_bind_views``, never snapshotted).
+_VIEWS = ("inp", "out", "inp_items", "out_items")
 
 
 def _text(start) -> str:
