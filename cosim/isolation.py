@@ -113,6 +113,22 @@ def _write_zeros(fd: int, size: int) -> None:
         size -= os.write(fd, zeros[:size])
 
 
+def _shared_floats(path: Path, values) -> np.ndarray:
+    """A float64 array over the file ``path``, created with ``values`` and memory-mapped
+    shared: what the process writes into the array is in the file, crash or not. The values
+    are written, not left to the first store into the mapping, so the file's block exists
+    before the run (a full disk fails here, never as a fault at a step), as with
+    ``np.memmap``; that class's Python-level set-up cost about 0.1 ms of a run's."""
+    data = np.asarray(values, dtype=np.float64).tobytes()
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o666)
+    try:
+        os.write(fd, data)
+        shared = mmap.mmap(fd, len(data))
+    finally:
+        os.close(fd)
+    return np.frombuffer(shared, dtype=np.float64)
+
+
 def _fmu_of(slave):
     """The FmuSlave inside ``slave`` (itself or a MappedSlave's inner one), or None."""
     for candidate in (slave, getattr(slave, "inner", None)):
@@ -127,8 +143,7 @@ def instrument(ex, work_dir: Path) -> None:
     from cosim.slaves.python_slave import PythonSlave
 
     work_dir = Path(work_dir)
-    progress = np.memmap(work_dir / PROGRESS, dtype=np.float64, mode="w+", shape=(3,))
-    progress[:] = (math.nan, -1.0, 0.0)
+    progress = _shared_floats(work_dir / PROGRESS, (math.nan, -1.0, 0.0))
     ex._cosim_progress = progress  # kept alive as long as the execution
     (work_dir / SLAVES).write_text(json.dumps(
         [{"name": e.name, "fmu": str(getattr(_fmu_of(e.slave), "path", "") or "")}

@@ -39,7 +39,7 @@ def run_resolved(resolved: dict | ResolvedScenario, out_dir: str | Path | None, 
     out = Path(out_dir) if out_dir is not None else None
     started = _results.now()
     t0 = time.perf_counter()
-    df, metrics, error, fired, partial, declared_units = None, {}, None, [], False, {}
+    df, metrics, error, fired, partial = None, {}, None, [], False
     stopped = None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -49,7 +49,7 @@ def run_resolved(resolved: dict | ResolvedScenario, out_dir: str | Path | None, 
             return None
     end_time = resolved["experiment"]["start"]
     fmus = {}
-    result = None
+    ex = result = None
     stamps: dict[str, float] = {}
     try:
         for name, spec in typed.fmu_slaves.items():
@@ -59,12 +59,7 @@ def run_resolved(resolved: dict | ResolvedScenario, out_dir: str | Path | None, 
         if prepare is not None:
             prepare(ex)
         stamps["built"] = time.perf_counter()
-        declared_units = {f"{e.name}.{v.name}": v.unit for e in ex.system.slaves
-                          for v in e.slave.variables}
-        from cosim.slaves.typed import column_dtype
-        declared_types = {f"{e.name}.{v.name}": column_dtype(
-            v.type, getattr(e.slave, "fmi_version", "2.0") == "3.0")
-            for e in ex.system.slaves for v in e.slave.variables}
+        declared_types = _declared_types(ex)
         result = ex.run(until=resolved["experiment"]["stop_time"])
         stamps["ran"] = time.perf_counter()
         df, fired, end_time = result.df, list(result.events), result.end_time
@@ -87,6 +82,7 @@ def run_resolved(resolved: dict | ResolvedScenario, out_dir: str | Path | None, 
     duration = time.perf_counter() - t0
     timings = run_timings(t0, duration, result, stamps)
     units = getattr(df, "attrs", {}).get("units", {}) if df is not None else {}
+    event_units = {**_declared_units(ex), **units} if fired else {}
     run = {
         "run_id": run_id or resolved["name"],
         "status": "failed" if error is not None else "stopped" if stopped else "ok",
@@ -103,7 +99,7 @@ def run_resolved(resolved: dict | ResolvedScenario, out_dir: str | Path | None, 
         "started": started,
         "seed": resolved["experiment"]["seed"],
         "events": [{"time": float(f.time),
-                    "description": _describe_event(f, {**declared_units, **units})}
+                    "description": _describe_event(f, event_units)}
                    for f in fired],
         "end_time": float(end_time),
         "partial": bool(partial),
@@ -166,6 +162,35 @@ def run_timings(t0: float, duration: float, result, stamps: dict | None = None) 
         out["finish_parts"] = {"tables": stamps["ran"] - result.loop_ended,
                                "metrics": t0 + duration - stamps["ran"]}
     return out
+
+
+def _declared_types(ex) -> dict[str, str]:
+    """``{column: dtype}`` of the variables whose recorded column is not float64 (Integer,
+    Boolean, Enumeration: :func:`cosim.slaves.typed.column_dtype`); :func:`typed_frame`
+    takes every other column as float64. A plant's 200 Real variables cost nothing here
+    (naming each cost about 0.1 ms of a run's set-up)."""
+    from cosim.slaves.typed import column_dtype
+    out = {}
+    for e in ex.system.slaves:
+        fmi3 = getattr(e.slave, "fmi_version", "2.0") == "3.0"
+        for v in e.slave.variables:
+            if v.type not in _FLOAT_TYPES:
+                dtype = column_dtype(v.type, fmi3)
+                if dtype != "float64":
+                    out[f"{e.name}.{v.name}"] = dtype
+    return out
+
+
+#: FMI types recorded as float64 whatever the FMI version (column_dtype's own short cut).
+_FLOAT_TYPES = frozenset(("Real", "Float64", ""))
+
+
+def _declared_units(ex) -> dict[str, str]:
+    """``{slave.variable: declared unit}`` of the Execution ``ex`` (None: nothing built),
+    for the descriptions of the events that fired."""
+    if ex is None:
+        return {}
+    return {f"{e.name}.{v.name}": v.unit for e in ex.system.slaves for v in e.slave.variables}
 
 
 def _fmu_log_to(path: Path):
