@@ -39,6 +39,7 @@ import numpy as np
 
 from cosim.errors import ConfigurationError, SlaveError, StopRequested
 from cosim.names import unknown
+from cosim.slaves import fmu_kept
 from cosim.slaves.base import Slave, Variable
 from cosim.slaves.fmu_binding import lazy_class
 from cosim.slaves.fmu_values import FmuValues
@@ -80,26 +81,20 @@ class FmuSlave(FmuValues, Slave):
     interface_label = "Co-Simulation"
 
     def __init__(self, path: str | Path, instance_name: str | None = None,
-                 model_description=None):
-        from cosim.fmu_archive import read_model_description
-
+                 model_description=None, kept=None):
         self.path = Path(path)
         if not self.path.is_file():
             raise ConfigurationError(f"FMU file {str(self.path)!r} does not exist")
         _check_archive(self.path)
-        try:
-            md = model_description or read_model_description(str(self.path))
-        except Exception as exc:  # fmpy raises many kinds for a bad archive or XML
-            raise ConfigurationError(f"FMU {self.path.name!r}: cannot read modelDescription.xml: "
-                                     f"{exc}") from None
-        if md.fmiVersion not in _REAL_TYPES:
-            raise ConfigurationError(f"FMU {self.path.name!r} is FMI {md.fmiVersion}; FmuSlave "
-                                     "supports FMI 2.0 and 3.0 Co-Simulation")
-        if getattr(md, self.interface) is None:
+        md, facts, table = _description(self.path, model_description, kept)
+        if facts.fmiVersion not in _REAL_TYPES:
+            raise ConfigurationError(f"FMU {self.path.name!r} is FMI {facts.fmiVersion}; "
+                                     "FmuSlave supports FMI 2.0 and 3.0 Co-Simulation")
+        if getattr(facts, self.interface) is None:
             offered = [label for attr, label in (("coSimulation", "Co-Simulation"),
                                                  ("modelExchange", "Model Exchange"))
-                       if getattr(md, attr, None) is not None]
-            if getattr(md, "scheduledExecution", None) is not None:
+                       if getattr(facts, attr, None) is not None]
+            if getattr(facts, "scheduledExecution", None) is not None:
                 offered.append("Scheduled Execution")
             if not offered or offered == ["Scheduled Execution"]:
                 raise ConfigurationError(
@@ -111,16 +106,16 @@ class FmuSlave(FmuValues, Slave):
             raise ConfigurationError(
                 f"FMU {self.path.name!r} has no {self.interface_label} interface (it offers "
                 f"{' and '.join(offered)}): use interface = \"{other}\"")
-        self.model_description = md
-        self.fmi_version = md.fmiVersion
-        self._fmi3 = md.fmiVersion == "3.0"
-        self.guid = md.guid
+        self._model_description = md
+        self.facts = facts
+        self.fmi_version = facts.fmiVersion
+        self._fmi3 = facts.fmiVersion == "3.0"
+        self.guid = facts.guid
         self.instance_name = instance_name
         self.log: deque[str] = deque(maxlen=200)
         self._fmu = None
         self._unzip: str | None = None
         self._shared = False     # _unzip is the shared extraction (released, not removed)
-        table = ModelVariables(md)
         self.warnings, self.unknown_units = table.warnings, table.unknown_units
         self.declared_units = table.declared_units
         self._typed = table.typed            # ref -> (FMI type, value reference)
@@ -133,6 +128,15 @@ class FmuSlave(FmuValues, Slave):
         self.exact = ExactValues(self._typed, self._elements)  # Int64/UInt64, unrounded
         self._links: dict[int, tuple] = {}     # Int64/UInt64 input -> exact source
         self._by_name = {v.name: v for v in self._variables}
+
+    @property
+    def model_description(self):
+        """fmpy's parsed modelDescription, read when first asked for: a run's slave is built
+        from the kept table and facts alone (:mod:`cosim.slaves.fmu_kept`)."""
+        if self._model_description is None:
+            from cosim.fmu_archive import read_model_description
+            self._model_description = read_model_description(str(self.path))
+        return self._model_description
 
     @property
     def variables(self) -> list[Variable]:
@@ -189,10 +193,10 @@ class FmuSlave(FmuValues, Slave):
         try:
             # One extraction per FMU file content, shared between runs and processes.
             self._unzip, self._shared = shared_extraction(self.path)
-            md = self.model_description
-            name = self.instance_name or (self.name if self.name != "slave" else md.modelName)
-            common = dict(guid=md.guid, unzipDirectory=self._unzip,
-                          modelIdentifier=getattr(md, self.interface).modelIdentifier,
+            facts = self.facts
+            name = self.instance_name or (self.name if self.name != "slave" else facts.modelName)
+            common = dict(guid=facts.guid, unzipDirectory=self._unzip,
+                          modelIdentifier=getattr(facts, self.interface).modelIdentifier,
                           instanceName=name)
             fmu_class = self._fmu_class()
             if self.fmi_version == "2.0":
@@ -399,7 +403,7 @@ class FmuSlave(FmuValues, Slave):
             self._fmu.freeFMUState(state)
 
     def _require_state(self) -> None:
-        if not getattr(self.model_description, self.interface).canGetAndSetFMUstate:
+        if not getattr(self.facts, self.interface).canGetAndSetFMUstate:
             raise NotImplementedError(f"FMU {self.path.name!r} cannot get and set its state "
                                       "(canGetAndSetFMUstate is false)")
         if self._fmu is None:
@@ -408,7 +412,8 @@ class FmuSlave(FmuValues, Slave):
 
 def interface_problem(path: str | Path, interface: str, model_description=None) -> str | None:
     """Why the FMU at ``path`` cannot run through ``interface`` (``"cs"`` or ``"me"``), or
-    None (``model_description``: the modelDescription.xml if already read)."""
+    None (``model_description``: the modelDescription.xml if already read, or its
+    :class:`cosim.slaves.fmu_kept.Facts`)."""
     from cosim.fmu_archive import read_model_description
 
     if not Path(path).is_file():
@@ -432,25 +437,47 @@ def open_fmu(path: str | Path, instance_name: str | None = None,
     """The slave for ``path``: ``FmuSlave`` (Co-Simulation) or ``ModelExchangeSlave`` (the
     master integrates it with CVODE). ``interface`` ``"cs"`` or ``"me"`` chooses; by default
     Co-Simulation if the FMU has it. The modelDescription.xml is read once, here, unless
-    ``model_description`` gives it already read."""
-    from cosim.fmu_archive import read_model_description
-
+    ``model_description`` gives it already read or its table and facts are kept
+    (:mod:`cosim.slaves.fmu_kept`)."""
     if interface is not None and interface not in ("cs", "me"):
         raise ConfigurationError(f"interface must be 'cs' or 'me', got {interface!r}")
     if not Path(path).is_file():
         raise ConfigurationError(f"FMU file {str(path)!r} does not exist")
     _check_archive(Path(path))
-    try:
-        md = model_description or read_model_description(str(path))
-    except Exception:  # noqa: BLE001 - FmuSlave reads it again and reports it properly
-        return FmuSlave(path, instance_name)
+    kept = _description(Path(path), model_description)
+    facts = kept[1]
     if interface is not None:
-        problem = interface_problem(path, interface, md)
+        problem = interface_problem(path, interface, facts)
         if problem:
             raise ConfigurationError(problem)
-    elif md.coSimulation is None and md.modelExchange is not None:
+    elif facts.coSimulation is None and facts.modelExchange is not None:
         interface = "me"
     if interface == "me":
         from cosim.slaves.me_slave import ModelExchangeSlave
-        return ModelExchangeSlave(path, instance_name, model_description=md)
-    return FmuSlave(path, instance_name, model_description=md)
+        # (it reads the description itself, when it leaves initialisation)
+        return ModelExchangeSlave(path, instance_name, model_description=kept[0])
+    return FmuSlave(path, instance_name, model_description=kept[0], kept=kept)
+
+
+def _description(path: Path, model_description=None, kept=None):
+    """``(description or None, facts, variable table)`` of the FMU ``path``: from ``kept``
+    (what :func:`open_fmu` found), from ``model_description`` (already read), from the kept
+    table (:mod:`cosim.slaves.fmu_kept`; no description read) or else from the description
+    read and validated now, whose table is then kept for the next process."""
+    if kept is not None:
+        return kept
+    if model_description is not None:
+        return (model_description, fmu_kept.Facts.of(model_description),
+                ModelVariables(model_description))
+    found = fmu_kept.load(path)
+    if found is not None:
+        return (None, *found)
+    from cosim.fmu_archive import read_model_description
+    try:
+        md = read_model_description(str(path))
+    except Exception as exc:  # fmpy raises many kinds for a bad archive or XML
+        raise ConfigurationError(f"FMU {path.name!r}: cannot read modelDescription.xml: "
+                                 f"{exc}") from None
+    facts, table = fmu_kept.Facts.of(md), ModelVariables(md)
+    fmu_kept.keep(path, facts, table)
+    return md, facts, table
