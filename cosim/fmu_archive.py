@@ -37,6 +37,7 @@ private folder whose process no longer runs, and every shared folder unused for
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -49,6 +50,7 @@ import zipfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from cosim.cache_file import keep_file
 from cosim.errors import ConfigurationError
 # Imported here, not by the first load of a kept description (which names its _rebuild): the
 # row processes import this module before their runs (cosim.batch.warm_row.WARM_MODULES).
@@ -318,15 +320,8 @@ def _keep_digest(key: tuple, digest: str) -> None:
     """Keep the digest of a file version that passed the archive check for the next process
     (written whole or not at all; only under the extraction root, which this user owns)."""
     kept = _digest_file(key)
-    if kept.is_file():
-        return
-    try:
-        fd, tmp = tempfile.mkstemp(dir=kept.parent, prefix=f"{os.getpid()}-")
-        with os.fdopen(fd, "w") as f:
-            f.write(digest)
-        os.replace(tmp, kept)
-    except OSError:
-        pass   # not kept: the next process hashes the file again
+    if not kept.is_file():
+        keep_file(kept, digest)   # or not kept: the next process hashes the file again
 
 
 def _complete(folder: Path) -> bool:
@@ -494,14 +489,9 @@ def read_model_description(path, validate: bool = True):
     except Exception:  # noqa: BLE001 - missing, unreadable or from elsewhere: read the FMU
         md, validated = read(str(path), validate=validate), validate
         if validated:
-            try:
-                root.mkdir(parents=True, exist_ok=True, mode=0o700)
-                fd, tmp = tempfile.mkstemp(dir=root, prefix=f"{os.getpid()}-")
-                with os.fdopen(fd, "wb") as f:
-                    f.write(pickled(md))
-                os.replace(tmp, kept)
-            except (OSError, pickle.PicklingError):
-                pass   # not kept: the next process parses again
+            # Or not kept (no room, an object pickle refuses): the next process parses again.
+            with contextlib.suppress(pickle.PicklingError):
+                keep_file(kept, pickled(md), folder_mode=0o700)
     _DESCRIPTIONS[key] = (md, validated)
     return md
 

@@ -1,14 +1,14 @@
 """The controllers' Python steps with the sensing blocks inlined, against the blocks' calls.
 
 ``DecentralizedPID.step`` and ``VSSVS.step`` inline the per-sample work of the blocks of
-:mod:`cosim.controllers.sensing` (the sample clock's test and advance, the ideal sensor's
-pass-through, the filtered derivative, the computation delay) and write their outputs through
-memoryviews of the slave's values (``inp_items``, ``out_items``). The reference here is the
-step written with the blocks' own calls (``SampleClock.due``, ``AdcSensor.measure``,
-``FilteredDerivative.update``, ``OutputDelay.apply``) and numpy writes: equal bit for bit, in
-every branch (ideal and noisy sensor, delay, clamping and back-calculation, the clip, stepped at
-and finer than the sample period, gains changed and a snapshot restored mid-run). Then the
-views: they follow the slave's values through a snapshot, a deep copy and a pickle.
+:mod:`cosim.controllers.sensing` (the ideal sensor's pass-through, the filtered derivative, the
+computation delay) and write their outputs through memoryviews of the slave's values
+(``inp_items``, ``out_items``). The reference here is the step written with the blocks' own calls
+(``SampleClock.due``, ``AdcSensor.measure``, ``FilteredDerivative.update``, ``OutputDelay.apply``)
+and numpy writes: equal bit for bit, in every branch (ideal and noisy sensor, delay, clamping and
+back-calculation, the clip, stepped at and finer than the sample period, gains changed and a
+snapshot restored mid-run). Then the views: they follow the slave's values through a snapshot, a
+deep copy and a pickle.
 """
 import copy
 import pickle
@@ -144,7 +144,7 @@ def test_a_step_longer_than_the_sample_period_is_refused_as_the_clock_refuses_it
     c.step(0.0, TS)
     before = c.out.copy()
     with pytest.raises(SlaveError, match="longer than the sample period"):
-        c.step(TS, 2 * TS)         # due: the inlined test must still refuse it
+        c.step(TS, 2 * TS)         # due: still refused
     with pytest.raises(SlaveError, match="longer than the sample period"):
         c.step(1.5 * TS, 2 * TS)   # not due
     assert c.clock.count == 1

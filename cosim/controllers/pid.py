@@ -157,18 +157,12 @@ class DecentralizedPID(PythonSlave):
         return pid_kernel(self, h)
 
     def step(self, t: float, h: float) -> None:
-        # The blocks' per-sample calls are inlined (they cost as much as the law): the clock's
-        # test and advance (SampleClock.due), the ideal sensor's pass-through, the filter's
-        # update (FilteredDerivative.update) and the delay (OutputDelay.apply), with the same
-        # floating-point operations in the same order (tests/test_controller_step.py holds
-        # this step equal to the blocks' calls bit for bit).
-        clock = self.clock
-        if not (t + clock._tol >= clock._next) or h > clock._longest:
-            clock.due(t, h)  # raises for a step longer than Ts; else no sample falls here
+        # The filter's update (FilteredDerivative.update) and the delay (OutputDelay.apply) are
+        # inlined, as their calls cost as much as the law, with the same floating-point
+        # operations in the same order (tests/test_controller_step.py holds this step equal to
+        # the blocks' calls bit for bit); an ideal sensor passes its samples through.
+        if not self.clock.due(t, h):
             return
-        k = clock.next_k = math.floor((t + clock._tol - clock.t0) / clock.period) + 1
-        clock._next = clock.t0 + k * clock.period
-        clock.count += 1
         q = self.inp_items.tolist()
         if not self._ideal_sensor:
             q = self.sensor.measure(q)

@@ -10,9 +10,9 @@ Signal order for one sample: true position -> + Gaussian sensor noise (seeded) -
 the LSB -> control law (using a filtered derivative) -> optional one-sample computation delay ->
 zero-order hold until the next sample.
 
-The per-sample calls of the clock, the ideal sensor, the filter and the delay cost as much as a
-control law, so ``DecentralizedPID.step`` and the VSSVS law inline them with the same operations
-in the same order (and ``kernels.c`` compiles them): a change here is made there too, and
+The per-sample calls of the filter and the delay cost as much as a control law, so
+``DecentralizedPID.step`` and the VSSVS law inline them with the same operations in the same order
+(and ``kernels.c`` compiles them with the clock): a change here is made there too, and
 ``tests/test_controller_step.py`` holds the inlined steps equal to these blocks bit for bit.
 """
 from __future__ import annotations

@@ -37,11 +37,12 @@ import struct
 
 import numpy as np
 
+from cosim.cache_file import keep_file
 from cosim.controllers.pid import COMMON_PARAMS, check_common, retune_sensing, start_sensing
 from cosim.controllers.sensing import OutputDelay
 from cosim.design.linearize import AXES, PAPER_002_AXES, STANDARD_GRAVITY
 from cosim.design.vssvs import (PAPER_U0, SMALL_SIGNAL_OMEGA, axis_gains, controller_r,
-                                design_cache_dir, write_quietly)
+                                design_cache_dir)
 from cosim.errors import ConfigurationError
 from cosim.slaves.python_slave import Param, Port, PythonSlave
 
@@ -200,21 +201,15 @@ class VSSVS(PythonSlave):
         return vssvs_kernel(self, h)
 
     def step(self, t: float, h: float) -> None:
-        # As DecentralizedPID.step: the sample clock's test and advance inlined (the same
-        # operations as SampleClock.due), the filter and the delay inside the law.
+        # As DecentralizedPID.step: the filter and the delay are inlined, inside the law.
         law = self._law
         if law is _Unbuilt:
             law = self._law = _specialised_law(self.axes, self.i_max, self.ts, self.deriv,
                                                self.delay)
         if law is None:
             return self._loop_step(t, h)
-        clock = self.clock
-        if not (t + clock._tol >= clock._next) or h > clock._longest:
-            clock.due(t, h)  # raises for a step longer than Ts; else no sample falls here
+        if not self.clock.due(t, h):
             return
-        k = clock.next_k = math.floor((t + clock._tol - clock.t0) / clock.period) + 1
-        clock._next = clock.t0 + k * clock.period
-        clock.count += 1
         q = self.inp_items.tolist()
         if not self._ideal_sensor:
             q = self.sensor.measure(q)
@@ -381,6 +376,6 @@ def _compiled(source: str):
             raise ValueError("not a law")
     except (OSError, ValueError, EOFError, TypeError, AttributeError):
         code = compile(source, "<VSSVS law>", "exec")
-        write_quietly(path, marshal.dumps(code))
+        keep_file(path, marshal.dumps(code))
     _LAWS[source] = code
     return code

@@ -33,13 +33,13 @@ import json
 import math
 import os
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import scipy
 
+from cosim.cache_file import keep_file
 from cosim.design.linearize import (AXES, PAPER_002_AXES, PAPER_LENGTH_UNIT, PAPER_TIME_UNIT,
                                     AxisModel, linearize_fmu, loop_margins, parse_value)
 from cosim.design.pid import pid_realisation
@@ -213,26 +213,10 @@ def controller_r(k_s: float, k_i: float, m: float, k1) -> tuple[np.ndarray, bool
         a, b = AxisModel(k_s, k_i, m).paper_state_space("SI")
         d = design_vssvs(a, b, k1, np.zeros(2), paper_q0_si())
         solved = (d.R, d.checks["step 1: A - B k1' is Hurwitz"])
-        write_quietly(path, json.dumps({"inputs": inputs, "hurwitz": solved[1],
+        keep_file(path, json.dumps({"inputs": inputs, "hurwitz": solved[1],
                                          "R": [v.hex() for v in d.R.ravel().tolist()]}))
     _R_SOLVED[memo] = solved
     return solved[0].copy(), solved[1]
-
-
-def write_quietly(path: Path, data: str | bytes) -> None:
-    """Write a cache entry ``path`` whole or not at all (a temp file renamed into place: two
-    processes writing the same entry leave one complete file); a cache that cannot be written
-    is only slower."""
-    tmp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
-        with os.fdopen(fd, "wb" if isinstance(data, bytes) else "w") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except OSError:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
 
 
 def paper_design(u0: float = PAPER_U0, Q0=None, k1=None, k2=None) -> VssvsDesign:

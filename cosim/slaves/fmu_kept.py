@@ -15,13 +15,12 @@ other code is never read. The full description stays one attribute away
 from __future__ import annotations
 
 import hashlib
-import os
 import pickle
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from cosim.cache_file import keep_file
 from cosim.slaves.fmu_variables import ModelVariables
 
 
@@ -94,15 +93,10 @@ def load(path: str | Path) -> tuple[Facts, ModelVariables] | None:
 def keep(path: str | Path, facts: Facts, table: ModelVariables) -> None:
     """Keep ``facts`` and ``table`` (worked out from the validated description of ``path``) for
     the next process; a table that cannot be kept is only slower next time."""
-    tmp = None
     try:
         kept = kept_path(path)
-        kept.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
-        fd, tmp = tempfile.mkstemp(dir=kept.parent, prefix=f"{os.getpid()}-")
-        with os.fdopen(fd, "wb") as f:
-            f.write(pickle.dumps((CODE_TAG, facts, dict(table.__dict__)),
-                                 protocol=pickle.HIGHEST_PROTOCOL))
-        os.replace(tmp, kept)
+        data = pickle.dumps((CODE_TAG, facts, dict(table.__dict__)),
+                            protocol=pickle.HIGHEST_PROTOCOL)
     except (OSError, pickle.PicklingError):
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
+        return
+    keep_file(kept, data, folder_mode=0o700)
