@@ -20,9 +20,8 @@ PACKAGE = ROOT / "cosim"
 #: layer below. ``isolation.py`` (the child process of ``cosim run``) sits with ``cosim/batch/``,
 #: whose row processes it shares.
 LAYERS = [
-    {"base": ["errors", "names", "units", "results", "fmu_archive", "kept_description", "fmu_build",
-              "native_build",
-              "fmi3_model_description", "package_data", "provenance", "literature", "run_facts",
+    {"base": ["errors", "names", "units", "results", "cache_file", "fmu_archive",
+              "kept_description", "fmu_build", "native_build", "fmi3_model_description", "package_data", "provenance", "literature", "run_facts",
               "summary_columns", "rows_ignore_ctrl_c", "iso14839", "toml_compat", "resolved"]},
     {"slaves": ["slaves"]},
     {"master": ["master"]},
