@@ -21,8 +21,9 @@ PACKAGE = ROOT / "cosim"
 #: whose row processes it shares.
 LAYERS = [
     {"base": ["errors", "names", "units", "results", "cache_file", "fmu_archive",
-              "kept_description", "fmu_build", "native_build", "fmi3_model_description", "package_data", "provenance", "literature", "run_facts",
-              "summary_columns", "rows_ignore_ctrl_c", "iso14839", "toml_compat", "resolved"]},
+              "kept_description", "fmu_build", "native_build", "fmi3_model_description",
+              "package_data", "provenance", "literature", "run_facts", "summary_columns",
+              "rows_ignore_ctrl_c", "iso14839", "toml_compat", "resolved"]},
     {"slaves": ["slaves"]},
     {"master": ["master"]},
     {"design": ["design"]},
