@@ -20,6 +20,7 @@ import pytest
 from cosim.controllers.pid import DecentralizedPID
 from cosim.controllers.vssvs import VSSVS
 from cosim.errors import SlaveError
+from tests.test_vssvs_fast import CASES as VSSVS_CASES  # the law's cases, one list
 
 TS = 1e-4
 REFERENCE = Path(__file__).parent / "fixtures" / "controller_reference.npz"
@@ -108,15 +109,6 @@ def test_pid_step_equals_the_blocks_calls_bit_for_bit(case, h):
     assert np.ptp(want[:, 0]) > 0.5 and (np.abs(want) == fast.i_max).any()  # the clip acts
     np.testing.assert_array_equal(got, want)
     assert _state(fast) == _state(ref)
-
-
-VSSVS_CASES = {
-    "defaults": {},
-    "integral on every axis, setpoints": {"ki_x": 300.0, "ki_y": 150.0, "ki_z": 500.0,
-                                          "setpoint_x": 2e-5, "setpoint_z": -1e-5},
-    "sensing, delay, tight clip": {"adc_lsb": 1e-6, "noise_std": 2e-7, "seed": 3, "delay": 1,
-                                   "i_max": 1.0, "tau_d": 2e-4},
-}
 
 
 def _loop_path(c, t, h):
