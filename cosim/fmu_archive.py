@@ -301,6 +301,13 @@ def file_digest(path: str | Path) -> str:
     return digest
 
 
+def kept_beside(path, kind: str) -> Path:
+    """Where something worked out of the FMU file ``path`` is kept for later processes:
+    beside the shared extractions, named by the file's sha256 and ``kind`` (and removed with
+    them by :func:`remove_stale_extractions` when unused)."""
+    return extraction_root() / f"{_SHARED_PREFIX}{file_digest(path)}.{kind}"
+
+
 def _digest_file(key: tuple) -> Path:
     return extraction_root() / f"{_SHARED_PREFIX}of-{'-'.join(str(k) for k in key)}"
 
@@ -482,8 +489,7 @@ def read_model_description(path, validate: bool = True):
 
     from cosim.kept_description import pickled
 
-    root = extraction_root()
-    kept = root / f"{_SHARED_PREFIX}{file_digest(p)}.description-{fmpy.__version__}.slots.pickle"
+    kept = kept_beside(p, f"description-{fmpy.__version__}.slots.pickle")
     try:
         md, validated = pickle.loads(kept.read_bytes()), True
     except Exception:  # noqa: BLE001 - missing, unreadable or from elsewhere: read the FMU

@@ -88,12 +88,7 @@ class SpoolingRecorder(Recorder):
         size = 8 * (1 + capacity * len(self.columns))
         try:
             (self._work_dir / SPOOL_META).write_text(json.dumps(meta))
-            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o600)
-            try:
-                _write_zeros(fd, size)
-                spool = mmap.mmap(fd, size)
-            finally:
-                os.close(fd)
+            spool = _mapped_file(path, size, 0o600)
         except OSError:   # no room or no folder: the run goes on, its rows stay in memory
             with contextlib.suppress(OSError):
                 path.unlink()
@@ -107,26 +102,21 @@ class SpoolingRecorder(Recorder):
         self.row_mark[0] = self._rows
 
 
-def _write_zeros(fd: int, size: int) -> None:
-    zeros = memoryview(bytes(min(size, 1 << 20)))
-    while size > 0:
-        size -= os.write(fd, zeros[:size])
-
-
-def _shared_floats(path: Path, values) -> np.ndarray:
-    """A float64 array over the file ``path``, created with ``values`` and memory-mapped
-    shared: what the process writes into the array is in the file, crash or not. The values
-    are written, not left to the first store into the mapping, so the file's block exists
-    before the run (a full disk fails here, never as a fault at a step), as with
-    ``np.memmap``; that class's Python-level set-up cost about 0.1 ms of a run's."""
-    data = np.asarray(values, dtype=np.float64).tobytes()
-    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o666)
+def _mapped_file(path: Path, size: int, mode: int, head: bytes = b"") -> mmap.mmap:
+    """The file ``path`` of ``size`` bytes (``head``, then zeros), memory-mapped shared: what
+    the process stores into the mapping is in the file, crash or not. Every byte is written
+    first, so the file's blocks exist before the run (a full disk raises OSError here, never a
+    fault at a step)."""
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, mode)
     try:
-        os.write(fd, data)
-        shared = mmap.mmap(fd, len(data))
+        os.write(fd, head)
+        left = size - len(head)
+        zeros = memoryview(bytes(min(left, 1 << 20)))
+        while left > 0:
+            left -= os.write(fd, zeros[:left])
+        return mmap.mmap(fd, size)
     finally:
         os.close(fd)
-    return np.frombuffer(shared, dtype=np.float64)
 
 
 def _fmu_of(slave):
@@ -143,7 +133,10 @@ def instrument(ex, work_dir: Path) -> None:
     from cosim.slaves.python_slave import PythonSlave
 
     work_dir = Path(work_dir)
-    progress = _shared_floats(work_dir / PROGRESS, (math.nan, -1.0, 0.0))
+    # Written through a plain mapping (np.memmap's own set-up cost about 0.1 ms of a run's).
+    initial = np.array([math.nan, -1.0, 0.0]).tobytes()
+    progress = np.frombuffer(_mapped_file(work_dir / PROGRESS, len(initial), 0o666, initial),
+                             dtype=np.float64)
     ex._cosim_progress = progress  # kept alive as long as the execution
     (work_dir / SLAVES).write_text(json.dumps(
         [{"name": e.name, "fmu": str(getattr(_fmu_of(e.slave), "path", "") or "")}

@@ -62,9 +62,11 @@ def test_metrics_sharing_a_window_each_see_their_own_window():
 
 
 def test_the_progress_file_of_a_child_is_written_before_the_run_and_through_its_array(tmp_path):
-    from cosim.isolation import _shared_floats, read_progress
+    from cosim.isolation import _mapped_file, read_progress
 
-    progress = _shared_floats(tmp_path / ".progress", (math.nan, -1.0, 0.0))
+    initial = np.array([math.nan, -1.0, 0.0]).tobytes()
+    progress = np.frombuffer(_mapped_file(tmp_path / ".progress", 24, 0o666, initial),
+                             dtype=np.float64)
     # on disk before any store into the mapping (a full disk fails here, not at a step)
     assert (tmp_path / ".progress").stat().st_size == 24
     assert read_progress(tmp_path) == (None, None, False)

@@ -202,22 +202,10 @@ def value_name(metric_name: str, variables: tuple[str, ...],
     if definition.arity == 1 or definition.named_by_first:
         short = variables[0].split(".", 1)[-1]
         name = metric_name if short == CONTACT_FLAG else f"{metric_name}_{short}"
-        known = _STATE_OPTIONS.get(metric_name)
-        if known is None or known[0] is not definition:
-            known = _STATE_OPTIONS[metric_name] = (definition, tuple(
-                k for k, (_, unit) in definition.options.items() if unit == STATE))
-        states = known[1]
-        if not states:
-            return name
+        states = [k for k, (_, unit) in definition.options.items() if unit == STATE]
         return "_".join([name] + [str((options or {})[k]) for k in states
                                   if k in (options or {})])
     return metric_name
-
-
-#: Metric -> (its definition, the options that name a state) for :func:`value_name`, found
-#: once per definition (a scenario's metrics name about 45 values); another definition under
-#: the same name is looked at afresh.
-_STATE_OPTIONS: dict[str, tuple[MetricDefinition, tuple[str, ...]]] = {}
 
 
 def groups(metric_name: str, variables: list[str]) -> list[tuple[str, ...]]:
@@ -281,7 +269,6 @@ def compute_metrics(df: pd.DataFrame, spec: Mapping[str, Mapping],
     out: dict[str, float | None] = {}
     arrays: dict[str, np.ndarray] = {}
     whole_finite: dict[str, bool] = {}
-    windows: dict[tuple, np.ndarray] = {}
     block, where = _float_block(df)
     if block is not None:
         # A recording of numbers only (the common case): every column is a view of one array,
@@ -335,15 +322,8 @@ def compute_metrics(df: pd.DataFrame, spec: Mapping[str, Mapping],
         # is checked once; a metric defined outside cosim gets its own copies, as it always did.
         if window is None and not definition.func.__module__.startswith("cosim."):
             window = (-math.inf, math.inf)
-        if window is None:
-            mask, t = None, time
-        else:   # one mask per window (the liftoff's three windowed metrics share [0.2, 0.3]);
-            # the times are each metric's own copy, as the columns are
-            span = tuple(window)
-            mask = windows.get(span)
-            if mask is None:
-                mask = windows[span] = (time >= window[0]) & (time <= window[1])
-            t = time[mask]
+        mask = None if window is None else (time >= window[0]) & (time <= window[1])
+        t = time if mask is None else time[mask]
         for group in groups(name, variables):
             missing = [v for v in group if v not in where]
             if missing:
@@ -352,13 +332,9 @@ def compute_metrics(df: pd.DataFrame, spec: Mapping[str, Mapping],
             columns = [_as_read(definition, v, column(v) if mask is None else column(v)[mask])
                        for v in group]
             key = value_name(name, group, opts)
-            undefined = len(t) == 0
-            for v, c in zip(group, columns):
-                if undefined:
-                    break
-                undefined = c.dtype.kind == "f" and not (
+            if len(t) == 0 or any(c.dtype.kind == "f" and not (
                     finite(v, c) if mask is None else np.all(np.isfinite(c)))
-            if undefined:
+                    for v, c in zip(group, columns)):
                 out[key] = None
                 continue
             out[key] = _finite_or_none(definition.func(t, *columns, **opts))

@@ -169,20 +169,16 @@ def _declared_types(ex) -> dict[str, str]:
     Boolean, Enumeration: :func:`cosim.slaves.typed.column_dtype`); :func:`typed_frame`
     takes every other column as float64. A plant's 200 Real variables cost nothing here
     (naming each cost about 0.1 ms of a run's set-up)."""
-    from cosim.slaves.typed import column_dtype
+    from cosim.slaves.typed import FLOAT64_TYPES, column_dtype
     out = {}
     for e in ex.system.slaves:
         fmi3 = getattr(e.slave, "fmi_version", "2.0") == "3.0"
         for v in e.slave.variables:
-            if v.type not in _FLOAT_TYPES:
+            if v.type not in FLOAT64_TYPES:
                 dtype = column_dtype(v.type, fmi3)
                 if dtype != "float64":
                     out[f"{e.name}.{v.name}"] = dtype
     return out
-
-
-#: FMI types recorded as float64 whatever the FMI version (column_dtype's own short cut).
-_FLOAT_TYPES = frozenset(("Real", "Float64", ""))
 
 
 def _declared_units(ex) -> dict[str, str]:

@@ -71,8 +71,8 @@ CODE_TAG = _code_tag()
 
 def kept_path(path: str | Path) -> Path:
     """Where the table of the FMU file ``path`` is kept (named by its content's sha256)."""
-    from cosim.fmu_archive import _SHARED_PREFIX, extraction_root, file_digest
-    return extraction_root() / f"{_SHARED_PREFIX}{file_digest(path)}.slave-table-{CODE_TAG}.pickle"
+    from cosim.fmu_archive import kept_beside
+    return kept_beside(path, f"slave-table-{CODE_TAG}.pickle")
 
 
 def load(path: str | Path) -> tuple[Facts, ModelVariables] | None:

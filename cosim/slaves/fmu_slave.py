@@ -456,7 +456,7 @@ def open_fmu(path: str | Path, instance_name: str | None = None,
         from cosim.slaves.me_slave import ModelExchangeSlave
         # (it reads the description itself, when it leaves initialisation)
         return ModelExchangeSlave(path, instance_name, model_description=kept[0])
-    return FmuSlave(path, instance_name, model_description=kept[0], kept=kept)
+    return FmuSlave(path, instance_name, kept=kept)
 
 
 def _description(path: Path, model_description=None, kept=None):

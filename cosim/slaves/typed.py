@@ -156,10 +156,14 @@ def kind(type_name: str) -> str:
     return spec[0] if spec else "unsupported"
 
 
+#: FMI types recorded as float64 whatever the FMI version ("": no type declared).
+FLOAT64_TYPES = frozenset(("Real", "Float64", ""))
+
+
 def column_dtype(type_name: str, fmi3: bool = False) -> str:
     """The Parquet/numpy dtype of a recorded column of this FMI type (an FMI 2.0 Enumeration
     is an int32, an FMI 3.0 one an int64)."""
-    if type_name in ("Real", "Float64", ""):
+    if type_name in FLOAT64_TYPES:
         return "float64"
     spec = (TYPES_3 if fmi3 else TYPES_2).get(type_name)
     return spec[3] if spec else "float64"
